@@ -1,0 +1,1 @@
+"""Floor 2: controllers on top of the physics."""

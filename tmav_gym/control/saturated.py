@@ -1,0 +1,103 @@
+"""The paper's saturated position controller (Section 3, eqs 18-25; Santos et al. 2013).
+
+Gains from the design target (Section 4: overshoot M_p ~ 0.02, peak time t_p ~ 2 s). When no
+saturation is active, each axis obeys e_ddot + k_d e_dot + k_p e = 0, a second-order system with
+natural frequency w_n and damping ratio zeta, so the standard relations apply:
+
+    M_p = exp(-zeta pi / sqrt(1 - zeta^2))   =>  zeta = -ln M_p / sqrt(pi^2 + ln^2 M_p)
+    t_p = pi / (w_n sqrt(1 - zeta^2))        =>  w_n  = pi / (t_p sqrt(1 - zeta^2))
+    k_p = w_n^2,  k_d = 2 zeta w_n
+
+For M_p = 0.02, t_p = 2 s: zeta = 0.7797, w_n = 2.508 rad/s, k1 = k3 = 6.292 1/s^2, k2 = k4 = 3.912 1/s.
+The same pair is used for height (k1, k2) and horizontal position (k3, k4).
+"""
+
+import math
+
+import numpy as np
+from numba import njit
+
+# Controller vector slots (packed by ``tmav_gym.config.ControllerParams.to_array``).
+C_K1 = 0  # 1/s^2, height proportional gain
+C_K2 = 1  # 1/s, height derivative gain
+C_K3 = 2  # 1/s^2, horizontal proportional gain
+C_K4 = 3  # 1/s, horizontal derivative gain
+C_F_MIN = 4  # N
+C_F_MAX = 5  # N
+C_PHI_MAX = 6  # rad
+C_MASS = 7  # kg, the controller's model of m
+C_GRAVITY = 8  # m/s^2, the controller's model of g
+N_CONTROLLER = 9
+
+# v_3 below this is treated as this (eq 22 divides by it; |phi| <= phi_max keeps v_3 >= 0.87).
+MIN_V3 = 0.1
+
+
+def gains_from_design(overshoot: float, peak_time_s: float) -> tuple[float, float]:
+    """(k_p, k_d) of a second-order response with overshoot M_p (fraction) and peak time t_p (s)."""
+    if not 0.0 < overshoot < 1.0:
+        raise ValueError(f"overshoot must be in (0, 1), got {overshoot}")
+    if peak_time_s <= 0.0:
+        raise ValueError(f"peak_time_s must be positive, got {peak_time_s}")
+    ln_mp = math.log(overshoot)
+    zeta = -ln_mp / math.sqrt(math.pi**2 + ln_mp**2)
+    wn = math.pi / (peak_time_s * math.sqrt(1.0 - zeta**2))
+    return wn * wn, 2.0 * zeta * wn
+
+
+@njit(cache=True)
+def saturated_thrust_vector(position, velocity, v3, target, c):
+    """Eqs 18-25: the thrust vector f v (N, world) for the current state.
+
+    ``v3`` is the vertical component of the body Z axis now (eq 22 needs it); eq 24 uses the
+    thrust magnitude f just computed by eqs 21-22.
+    """
+    m, g = c[C_MASS], c[C_GRAVITY]
+    v3 = max(v3, MIN_V3)
+    # eqs 21-22: height
+    alpha3 = m / v3 * (g - c[C_K1] * (position[2] - target[2]) - c[C_K2] * velocity[2])
+    f = min(max(alpha3, c[C_F_MIN]), c[C_F_MAX])
+    # eqs 23-24: horizontal position
+    a1 = -m / f * (c[C_K3] * (position[0] - target[0]) + c[C_K4] * velocity[0])
+    a2 = -m / f * (c[C_K3] * (position[1] - target[1]) + c[C_K4] * velocity[1])
+    norm = math.sqrt(a1 * a1 + a2 * a2)
+    smax = math.sin(c[C_PHI_MAX])
+    if norm > smax:
+        a1 *= smax / norm
+        a2 *= smax / norm
+    # eq 25: v is a unit vector
+    v = np.empty(3)
+    v[0] = a1
+    v[1] = a2
+    v[2] = math.sqrt(max(1.0 - a1 * a1 - a2 * a2, 0.0))
+    return f * v
+
+
+@njit(cache=True)
+def saturate_thrust_vector(thrust_vector, c):
+    """Apply the paper's limits to any thrust-vector command: f in [f_min, f_max], tilt <= phi_max.
+
+    Used on every command a policy gives, so no policy gets more actuator than the baseline. A
+    command pointing below the horizon is tipped to the tilt limit on its own azimuth.
+    """
+    t0, t1, t2 = thrust_vector[0], thrust_vector[1], thrust_vector[2]
+    f = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+    out = np.empty(3)
+    if f < 1e-12:
+        out[0] = 0.0
+        out[1] = 0.0
+        out[2] = c[C_F_MIN]
+        return out
+    f_sat = min(max(f, c[C_F_MIN]), c[C_F_MAX])
+    horiz = math.sqrt(t0 * t0 + t1 * t1)
+    tilt = math.atan2(horiz, t2)
+    if tilt > c[C_PHI_MAX]:
+        s, co = math.sin(c[C_PHI_MAX]), math.cos(c[C_PHI_MAX])
+        out[0] = f_sat * s * t0 / horiz
+        out[1] = f_sat * s * t1 / horiz
+        out[2] = f_sat * co
+    else:
+        out[0] = f_sat * t0 / f
+        out[1] = f_sat * t1 / f
+        out[2] = f_sat * t2 / f
+    return out

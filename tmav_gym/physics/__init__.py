@@ -1,0 +1,1 @@
+"""Floor 1: pure physics functions over arrays (no Gymnasium, no I/O)."""

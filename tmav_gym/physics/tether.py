@@ -1,0 +1,205 @@
+"""The lumped-mass elastic tether of eqs 8-17.
+
+Nodes are counted from the anchor O (node 0, fixed) to the vehicle's centre of mass (node n-1);
+element e joins nodes e and e+1, so there are n - 1 elements of unstretched length l_u = L/(n-1).
+Arrays ``nodes`` and ``node_vel`` hold all n nodes (rows 0 and n-1 are the anchor and the vehicle).
+
+Axial law (eqs 8-10), with strain eps = (l_s - l_u)/l_u and elongation rate l_s_dot:
+    force along the element = EA eps + d l_s_dot     while the element is stretched (eps > 0),
+                            = 0                      while it is slack (eps <= 0).
+A cable cannot push: eq 8 taken literally would, so this is a deliberate departure; the literal
+law is kept behind ``tension_only = False``. The damper is switched off on slack elements too
+(a slack cable carries no internal stress); while a stretched element shortens fast the sum may
+briefly be negative, as in the Kelvin-Voigt elements of MoorDyn.
+"""
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .params import (
+    P_DAMPING,
+    P_EA,
+    P_GRAVITY,
+    P_LINEAR_DENSITY,
+    P_RHO,
+    P_TENSION_ONLY,
+    P_TETHER_CD,
+    P_TETHER_DIAM,
+    P_TETHER_LENGTH,
+)
+
+# Below this length (m) an element has no direction; it is then slack and feels normal drag only.
+MIN_LENGTH = 1e-9
+
+
+@njit(cache=True)
+def loading_normal(c, s):
+    """f_p(theta) of Buckham / Driscoll-Nahon from cos(theta), sin(theta); f_p(0)=0, f_p(pi/2)=1."""
+    return 0.5 - 0.1 * c + 0.1 * s - 0.4 * (c * c - s * s) - 0.011 * (2.0 * s * c)
+
+
+@njit(cache=True)
+def loading_tangential(theta):
+    """f_q(theta), theta in [0, pi/2]; f_q(0) = 0.0201, f_q(pi/2) ~ 0."""
+    t = theta
+    return 0.01 * (2.008 + t * (-0.3858 + t * (1.9159 + t * (-4.1615 + t * (3.5064 - 1.1873 * t)))))
+
+
+@njit(cache=True)
+def element_geometry(nodes, node_vel):
+    """Per element: unit axis t (n-1, 3), stretched length l_s (n-1,), elongation rate (n-1,)."""
+    ne = nodes.shape[0] - 1
+    axis = np.zeros((ne, 3))
+    length = np.empty(ne)
+    rate = np.zeros(ne)
+    for e in range(ne):
+        d0 = nodes[e + 1, 0] - nodes[e, 0]
+        d1 = nodes[e + 1, 1] - nodes[e, 1]
+        d2 = nodes[e + 1, 2] - nodes[e, 2]
+        l = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        length[e] = l
+        if l > MIN_LENGTH:
+            axis[e, 0] = d0 / l
+            axis[e, 1] = d1 / l
+            axis[e, 2] = d2 / l
+            rate[e] = (
+                axis[e, 0] * (node_vel[e + 1, 0] - node_vel[e, 0])
+                + axis[e, 1] * (node_vel[e + 1, 1] - node_vel[e, 1])
+                + axis[e, 2] * (node_vel[e + 1, 2] - node_vel[e, 2])
+            )
+    return axis, length, rate
+
+
+@njit(cache=True)
+def is_taut(length, p):
+    """Elements whose axial law is active (all of them under the literal law)."""
+    l_u = p[P_TETHER_LENGTH] / length.shape[0]
+    if p[P_TENSION_ONLY] == 0.0:
+        return np.ones(length.shape[0], dtype=np.bool_)
+    return length > l_u
+
+
+@njit(cache=True)
+def tether_tension(length, rate, p):
+    """Eqs 8-10: axial force T + P of each element (N, positive pulls the end nodes together)."""
+    ne = length.shape[0]
+    l_u = p[P_TETHER_LENGTH] / ne
+    ea, d = p[P_EA], p[P_DAMPING]
+    active = is_taut(length, p)
+    out = np.zeros(ne)
+    for e in range(ne):
+        if active[e]:
+            out[e] = ea * (length[e] - l_u) / l_u + d * rate[e]
+    return out
+
+
+@njit(cache=True)
+def element_drag(axis, node_vel, wind, p):
+    """Eqs 11-13: drag on each element (N, world) from the air velocity relative to its midpoint.
+
+    u = wind - (midpoint velocity); theta = angle between the element axis and u, in [0, pi/2].
+    Normal part 1/2 rho C_d d_c l_u f_p(theta) |u|^2 along u's component normal to the axis;
+    tangential part 1/2 rho C_d d_c l_u f_q(theta) |u|^2 along the axis, signed like u's axial part.
+    """
+    ne = axis.shape[0]
+    l_u = p[P_TETHER_LENGTH] / ne
+    k = 0.5 * p[P_RHO] * p[P_TETHER_CD] * p[P_TETHER_DIAM] * l_u
+    out = np.zeros((ne, 3))
+    for e in range(ne):
+        u0 = wind[0] - 0.5 * (node_vel[e, 0] + node_vel[e + 1, 0])
+        u1 = wind[1] - 0.5 * (node_vel[e, 1] + node_vel[e + 1, 1])
+        u2 = wind[2] - 0.5 * (node_vel[e, 2] + node_vel[e + 1, 2])
+        speed2 = u0 * u0 + u1 * u1 + u2 * u2
+        if speed2 < 1e-24:
+            continue
+        speed = math.sqrt(speed2)
+        ua = u0 * axis[e, 0] + u1 * axis[e, 1] + u2 * axis[e, 2]
+        n0 = u0 - ua * axis[e, 0]
+        n1 = u1 - ua * axis[e, 1]
+        n2 = u2 - ua * axis[e, 2]
+        un = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        c = abs(ua) / speed
+        s = un / speed
+        theta = math.atan2(un, abs(ua))
+        kn = k * speed2 * loading_normal(c, s)
+        if un > 1e-12:
+            out[e, 0] += kn * n0 / un
+            out[e, 1] += kn * n1 / un
+            out[e, 2] += kn * n2 / un
+        kt = k * speed2 * loading_tangential(theta) * (1.0 if ua >= 0.0 else -1.0)
+        out[e, 0] += kt * axis[e, 0]
+        out[e, 1] += kt * axis[e, 1]
+        out[e, 2] += kt * axis[e, 2]
+    return out
+
+
+@njit(cache=True)
+def node_forces(axis, tension, drag, p):
+    """Eq 16 for every node and eq 17 for the vehicle end: (n, 3) forces, N.
+
+    Row 0 is the force the tether puts on the anchor, rows 1..n-2 the net force on each interior
+    node, row n-1 the force F_t on the vehicle: tension of the last element plus half of its drag
+    and weight (the vehicle node's share of the element, eq 17).
+    """
+    ne = axis.shape[0]
+    n = ne + 1
+    l_u = p[P_TETHER_LENGTH] / ne
+    half_weight = 0.5 * p[P_LINEAR_DENSITY] * l_u * p[P_GRAVITY]
+    f = np.zeros((n, 3))
+    for e in range(ne):
+        for k in range(3):
+            pull = tension[e] * axis[e, k]
+            f[e, k] += pull + 0.5 * drag[e, k]
+            f[e + 1, k] += -pull + 0.5 * drag[e, k]
+        f[e, 2] -= half_weight
+        f[e + 1, 2] -= half_weight
+    return f
+
+
+@njit(cache=True)
+def node_mass(n_nodes, p):
+    """Eqs 14-15: an interior node carries half of each adjacent element, lambda l_u (kg)."""
+    return p[P_LINEAR_DENSITY] * p[P_TETHER_LENGTH] / (n_nodes - 1)
+
+
+@njit(cache=True)
+def axial_jacobian(axis, length, rate, node_vel, tension, active, p):
+    """Exact Jacobian blocks of the axial force (eqs 8-10) on each element's far node.
+
+    With F_b = -g t, g = EA (l - l_u)/l_u + d l_dot, t the unit axis, v_rel = v_b - v_a:
+      Kx = dF_b/dx_b = -t (EA/l_u t + d (I - t t^T) v_rel / l)^T - g (I - t t^T)/l
+      Kv = dF_b/dv_b = -d t t^T
+    The near node's diagonal gets the same blocks and both off-diagonal positions get minus them.
+    Inactive (slack) elements get zero blocks. Returns (n-1, 3, 3) arrays Kx, Kv.
+    """
+    ne = axis.shape[0]
+    l_u = p[P_TETHER_LENGTH] / ne
+    ea, d = p[P_EA], p[P_DAMPING]
+    kx = np.zeros((ne, 3, 3))
+    kv = np.zeros((ne, 3, 3))
+    for e in range(ne):
+        if not active[e] or length[e] <= MIN_LENGTH:
+            continue
+        l = length[e]
+        t0, t1, t2 = axis[e, 0], axis[e, 1], axis[e, 2]
+        w0 = node_vel[e + 1, 0] - node_vel[e, 0]
+        w1 = node_vel[e + 1, 1] - node_vel[e, 1]
+        w2 = node_vel[e + 1, 2] - node_vel[e, 2]
+        # (I - t t^T) v_rel / l: how the elongation rate turns with the axis
+        g0 = (w0 - rate[e] * t0) / l
+        g1 = (w1 - rate[e] * t1) / l
+        g2 = (w2 - rate[e] * t2) / l
+        grad0 = ea / l_u * t0 + d * g0
+        grad1 = ea / l_u * t1 + d * g1
+        grad2 = ea / l_u * t2 + d * g2
+        t = (t0, t1, t2)
+        gr = (grad0, grad1, grad2)
+        geo = tension[e] / l
+        for i in range(3):
+            for j in range(3):
+                proj = (1.0 if i == j else 0.0) - t[i] * t[j]
+                kx[e, i, j] = -t[i] * gr[j] - geo * proj
+                kv[e, i, j] = -d * t[i] * t[j]
+    return kx, kv

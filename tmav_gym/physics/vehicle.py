@@ -1,0 +1,173 @@
+"""The octocopter as a rigid body: attitude kinematics and dynamics (eqs 1-5), translation (eq 6),
+frame drag (eq 7) and the flat octocopter's rotor allocation.
+
+Pure functions over float64 arrays, compiled with numba. Quaternions are scalar first,
+``q = (w, x, y, z)``, rotating body vectors into the reference frame ``S_R`` (Z up).
+"""
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .params import (
+    P_ARM,
+    P_FRAME_AREA,
+    P_FRAME_CD,
+    P_I1,
+    P_I2,
+    P_I3,
+    P_RHO,
+    P_ROTOR_MAX,
+    P_ROTOR_MIN,
+    P_YAW_COEF,
+)
+
+N_ROTORS = 8
+
+
+@njit(cache=True)
+def rotation_matrix(q):
+    """Body -> world rotation matrix of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    R = np.empty((3, 3))
+    R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    R[0, 1] = 2.0 * (x * y - w * z)
+    R[0, 2] = 2.0 * (x * z + w * y)
+    R[1, 0] = 2.0 * (x * y + w * z)
+    R[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    R[1, 2] = 2.0 * (y * z - w * x)
+    R[2, 0] = 2.0 * (x * z - w * y)
+    R[2, 1] = 2.0 * (y * z + w * x)
+    R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    return R
+
+
+@njit(cache=True)
+def quaternion_from_matrix(R):
+    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method, stable for any angle)."""
+    q = np.empty(4)
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q[0] = 0.25 * s
+        q[1] = (R[2, 1] - R[1, 2]) / s
+        q[2] = (R[0, 2] - R[2, 0]) / s
+        q[3] = (R[1, 0] - R[0, 1]) / s
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        q[0] = (R[2, 1] - R[1, 2]) / s
+        q[1] = 0.25 * s
+        q[2] = (R[0, 1] + R[1, 0]) / s
+        q[3] = (R[0, 2] + R[2, 0]) / s
+    elif R[1, 1] > R[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+        q[0] = (R[0, 2] - R[2, 0]) / s
+        q[1] = (R[0, 1] + R[1, 0]) / s
+        q[2] = 0.25 * s
+        q[3] = (R[1, 2] + R[2, 1]) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+        q[0] = (R[1, 0] - R[0, 1]) / s
+        q[1] = (R[0, 2] + R[2, 0]) / s
+        q[2] = (R[1, 2] + R[2, 1]) / s
+        q[3] = 0.25 * s
+    if q[0] < 0.0:
+        q *= -1.0
+    return q
+
+
+@njit(cache=True)
+def quaternion_rate(q, omega):
+    """Eqs 1-3: q_dot = Omega(omega) q, with omega in S_B."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    p, r_, s = omega[0], omega[1], omega[2]
+    dq = np.empty(4)
+    dq[0] = 0.5 * (-p * x - r_ * y - s * z)
+    dq[1] = 0.5 * (p * w + s * y - r_ * z)
+    dq[2] = 0.5 * (r_ * w - s * x + p * z)
+    dq[3] = 0.5 * (s * w + r_ * x - p * y)
+    return dq
+
+
+@njit(cache=True)
+def angular_acceleration(omega, torque, p):
+    """Eqs 4-5: I omega_dot = tau - omega x (I omega), diagonal inertia."""
+    i1, i2, i3 = p[P_I1], p[P_I2], p[P_I3]
+    h0, h1, h2 = i1 * omega[0], i2 * omega[1], i3 * omega[2]
+    out = np.empty(3)
+    out[0] = (torque[0] - (omega[1] * h2 - omega[2] * h1)) / i1
+    out[1] = (torque[1] - (omega[2] * h0 - omega[0] * h2)) / i2
+    out[2] = (torque[2] - (omega[0] * h1 - omega[1] * h0)) / i3
+    return out
+
+
+@njit(cache=True)
+def frame_drag(velocity, wind, p):
+    """Eq 7 along the relative air velocity: D = 1/2 rho C_d A_o |u| u, u = wind - r_dot (N, world)."""
+    u0 = wind[0] - velocity[0]
+    u1 = wind[1] - velocity[1]
+    u2 = wind[2] - velocity[2]
+    k = 0.5 * p[P_RHO] * p[P_FRAME_CD] * p[P_FRAME_AREA] * math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+    out = np.empty(3)
+    out[0] = k * u0
+    out[1] = k * u1
+    out[2] = k * u2
+    return out
+
+
+@njit(cache=True)
+def allocation_matrix(p):
+    """Rotor thrusts (N, 8) -> [total thrust f (N), tau_1, tau_2, tau_3 (N m)] for the flat octocopter.
+
+    Rotor i sits at angle 45 i degrees from X_B at arm length l, spinning in alternate directions
+    (s_i = +1, -1, ...); its thrust T_i along Z_B gives roll torque l sin(psi_i) T_i, pitch torque
+    -l cos(psi_i) T_i and a reaction yaw torque s_i k_tau T_i.
+    """
+    A = np.empty((4, N_ROTORS))
+    arm, k_tau = p[P_ARM], p[P_YAW_COEF]
+    for i in range(N_ROTORS):
+        psi = i * math.pi / 4.0
+        A[0, i] = 1.0
+        A[1, i] = arm * math.sin(psi)
+        A[2, i] = -arm * math.cos(psi)
+        A[3, i] = k_tau * (1.0 if i % 2 == 0 else -1.0)
+    return A
+
+
+@njit(cache=True)
+def rotor_thrusts_for(thrust, torque, p):
+    """Per-rotor thrusts (N) that realise (f, tau) within [rotor_min, rotor_max].
+
+    Minimum-norm allocation (pseudo-inverse of ``allocation_matrix``); when a rotor would leave its
+    range, the collective part is shifted first so that attitude torques keep priority (as flight
+    stacks do), and what still does not fit is clipped. The result is what the rotors really give.
+    """
+    A = allocation_matrix(p)
+    arm, k_tau = p[P_ARM], p[P_YAW_COEF]
+    # For this symmetric layout A A^T is diagonal: [8, 4 l^2, 4 l^2, 8 k^2].
+    out = np.empty(N_ROTORS)
+    lo, hi = p[P_ROTOR_MIN], p[P_ROTOR_MAX]
+    dmin = 1e300
+    dmax = -1e300
+    for i in range(N_ROTORS):
+        d = (A[1, i] * torque[0] + A[2, i] * torque[1]) / (4.0 * arm * arm) + A[3, i] * torque[2] / (
+            8.0 * k_tau * k_tau
+        )
+        out[i] = d
+        dmin = min(dmin, d)
+        dmax = max(dmax, d)
+    c = thrust / N_ROTORS
+    c_lo = lo - dmin
+    c_hi = hi - dmax
+    if c_lo <= c_hi:
+        c = min(max(c, c_lo), c_hi)
+    for i in range(N_ROTORS):
+        out[i] = min(max(out[i] + c, lo), hi)
+    return out
+
+
+@njit(cache=True)
+def wrench_from_rotors(rotor_thrusts, p):
+    """[f, tau_1, tau_2, tau_3] from per-rotor thrusts."""
+    return allocation_matrix(p) @ rotor_thrusts

@@ -1,0 +1,261 @@
+"""The simulator: physics + attitude loop + (optionally) the paper's position controller, as plain
+compiled functions of (state, command). The env, the scenarios and the benchmarks all step through here.
+
+A *thrust-vector command* (N, world frame; what the paper's controller outputs, eq 18) is held over
+a control step; inside it, every physics step the attitude loop turns it into rotor thrusts, held
+over that physics step, and the integrator advances the state.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .control.attitude import attitude_wrench
+from .control.saturated import saturate_thrust_vector, saturated_thrust_vector
+from .physics.integrate import step_accurate, step_fixed, tether_state
+from .physics.params import (
+    P_EA,
+    P_GRAVITY,
+    P_GROUND_ON,
+    P_LINEAR_DENSITY,
+    P_TETHER_LENGTH,
+    P_TETHER_ON,
+    S_NODES,
+    S_POS,
+    S_QUAT,
+    S_VEL,
+    state_size,
+)
+from .physics.vehicle import rotation_matrix
+
+INTEGRATOR_FIXED = 0
+INTEGRATOR_ACCURATE = 1
+
+
+@njit(cache=True)
+def physics_step(state, thrust_cmd, t, h, p, wind, gusts, n, integrator, min_substep):
+    """One physics step of h seconds under a held thrust-vector command; returns the new state."""
+    y = state.copy()
+    wrench = attitude_wrench(y, thrust_cmd, p)
+    if integrator == INTEGRATOR_ACCURATE:
+        y, _ = step_accurate(y, wrench, t, h, p, wind, gusts, n, min_substep)
+        return y
+    return step_fixed(y, wrench, t, h, p, wind, gusts, n)
+
+
+@njit(cache=True)
+def advance(state, thrust_cmd, t, h, n_substeps, p, c, wind, gusts, n, integrator, min_substep):
+    """A control step: saturate the command (f_min, f_max, phi_max), then ``n_substeps`` physics steps."""
+    cmd = saturate_thrust_vector(thrust_cmd, c)
+    y = state
+    for k in range(n_substeps):
+        y = physics_step(y, cmd, t + k * h, h, p, wind, gusts, n, integrator, min_substep)
+    return y
+
+
+@njit(cache=True)
+def body_z_vertical(state):
+    """v_3: vertical component of the body Z axis."""
+    return rotation_matrix(state[S_QUAT:S_QUAT + 4])[2, 2]
+
+
+@njit(cache=True)
+def baseline_command(state, target, c):
+    """The paper's controller (eqs 18-25) on the simulator state."""
+    return saturated_thrust_vector(state[S_POS:S_POS + 3], state[S_VEL:S_VEL + 3], body_z_vertical(state), target, c)
+
+
+@njit(cache=True)
+def tether_readout(state, t, p, wind, gusts, n):
+    """(force on the vehicle (3,) N, tension at the vehicle N, tension at the anchor N, nodes (n, 3) m)."""
+    if p[P_TETHER_ON] == 0.0:
+        nodes = np.zeros((n, 3))
+        nodes[n - 1] = state[S_POS:S_POS + 3]
+        return np.zeros(3), 0.0, 0.0, nodes
+    nodes, _, _, _, _, tension, force = tether_state(state, t, p, wind, gusts, n)
+    return force[n - 1].copy(), max(tension[n - 2], 0.0), max(tension[0], 0.0), nodes
+
+
+@njit(cache=True)
+def run_baseline(state0, target, t0, h, n_steps, ctrl_every, p, c, wind, gusts, n, integrator, min_substep):
+    """Closed loop with the paper's controller, updated every ``ctrl_every`` physics steps.
+
+    Returns per sample k = 0..n_steps (time t0 + k h): states (n_steps+1, len(state)), tether force on
+    the vehicle (n_steps+1, 3) and, per physics step, the force averaged over it (n_steps, 3) by the
+    trapezoidal rule on its ends.
+    """
+    m = state0.shape[0]
+    states = np.empty((n_steps + 1, m))
+    forces = np.empty((n_steps + 1, 3))
+    states[0] = state0
+    f, _, _, _ = tether_readout(state0, t0, p, wind, gusts, n)
+    forces[0] = f
+    y = state0.copy()
+    cmd = baseline_command(y, target, c)
+    for k in range(n_steps):
+        t = t0 + k * h
+        if k % ctrl_every == 0:
+            cmd = saturate_thrust_vector(baseline_command(y, target, c), c)
+        y = physics_step(y, cmd, t, h, p, wind, gusts, n, integrator, min_substep)
+        states[k + 1] = y
+        f, _, _, _ = tether_readout(y, t + h, p, wind, gusts, n)
+        forces[k + 1] = f
+    return states, forces
+
+
+# ---- initial states ---------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def _chain_end(H, V0, p, n):
+    """End (horizontal x, vertical z) of the static lumped chain with anchor force (H, V0), and its
+    Jacobian d(x, z)/d(H, V0). Element e carries (H, V0 + e w) and stretches by its tension (eq 8)."""
+    ne = n - 1
+    l_u = p[P_TETHER_LENGTH] / ne
+    w_node = p[P_LINEAR_DENSITY] * l_u * p[P_GRAVITY]
+    ea = p[P_EA]
+    x = z = xh = xv = zh = zv = 0.0
+    for e in range(ne):
+        tv = V0 + e * w_node
+        tn = math.sqrt(H * H + tv * tv)
+        t3 = tn * tn * tn
+        x += l_u * H / tn + l_u * H / ea
+        z += l_u * tv / tn + l_u * tv / ea
+        xh += l_u * tv * tv / t3 + l_u / ea
+        xv += -l_u * H * tv / t3
+        zh += -l_u * H * tv / t3
+        zv += l_u * H * H / t3 + l_u / ea
+    return x, z, xh, xv, zh, zv
+
+
+@njit(cache=True)
+def static_chain(top, p, n):
+    """Interior node positions (n-2, 3) of the lumped tether hanging in still air from O to ``top``.
+
+    Eq 16 at rest: with anchor force (H, V0), element e carries (H, V0 + e w), w one node's weight;
+    damped Newton on (H, V0) matches the chain's end to ``top``. A top right above the anchor gets
+    a 1 cm horizontal offset in the shape (a chain has no unique plane there).
+    """
+    ne = n - 1
+    L = p[P_TETHER_LENGTH]
+    w_total = p[P_LINEAR_DENSITY] * L * p[P_GRAVITY]
+    D = math.sqrt(top[0] * top[0] + top[1] * top[1])
+    Z = top[2]
+    if D < 1e-2:
+        ex, ey, D = 1.0, 0.0, 1e-2
+    else:
+        ex, ey = top[0] / D, top[1] / D
+    chord = math.sqrt(D * D + Z * Z)
+    if chord >= L:
+        T = p[P_EA] * (chord / L - 1.0) + 0.5 * w_total
+        H = T * D / chord
+        V0 = T * Z / chord - 0.5 * w_total
+    else:
+        # continuous-catenary starting guess (as in MAP / FAST): L^2 - Z^2 = D^2 sinh^2(lam)/lam^2
+        ratio = (L * L - Z * Z) / (D * D)
+        lam = math.sqrt(3.0 * (ratio - 1.0)) if ratio > 1.0 + 1e-9 else 0.2
+        lam = min(max(lam, 1e-3), 50.0)
+        wl = w_total / L
+        H = wl * D / (2.0 * lam)
+        V0 = 0.5 * wl * (Z / math.tanh(lam) + L) - w_total
+    x, z, xh, xv, zh, zv = _chain_end(H, V0, p, n)
+    res = math.hypot(x - D, z - Z)
+    for _ in range(200):
+        if res < 1e-12 * L:
+            break
+        det = xh * zv - xv * zh
+        if det == 0.0:
+            break
+        dH = -(zv * (x - D) - xv * (z - Z)) / det
+        dV = -(-zh * (x - D) + xh * (z - Z)) / det
+        step = 1.0
+        while H + step * dH <= 0.0:
+            step *= 0.5
+        # backtrack until the residual falls
+        for _ls in range(40):
+            x1, z1, xh1, xv1, zh1, zv1 = _chain_end(H + step * dH, V0 + step * dV, p, n)
+            r1 = math.hypot(x1 - D, z1 - Z)
+            if r1 < res or step < 1e-12:
+                break
+            step *= 0.5
+        H += step * dH
+        V0 += step * dV
+        x, z, xh, xv, zh, zv, res = x1, z1, xh1, xv1, zh1, zv1, r1
+    l_u = L / ne
+    w_node = p[P_LINEAR_DENSITY] * l_u * p[P_GRAVITY]
+    out = np.empty((max(n - 2, 0), 3))
+    x = z = 0.0
+    for e in range(ne - 1):
+        tv = V0 + e * w_node
+        tn = math.sqrt(H * H + tv * tv)
+        ls = l_u * (1.0 + tn / p[P_EA])
+        x += ls * H / tn
+        z += ls * tv / tn
+        out[e, 0] = x * ex
+        out[e, 1] = x * ey
+        out[e, 2] = z
+    if p[P_GROUND_ON] != 0.0:
+        for i in range(n - 2):
+            out[i, 2] = max(out[i, 2], 0.0)
+    return out
+
+
+@njit(cache=True)
+def ground_coil(p, n):
+    """Interior nodes of a tether lying slack on the ground in a circle through O (the vehicle at O)."""
+    ne = n - 1
+    L = p[P_TETHER_LENGTH]
+    # chords of a circle of circumference L*0.98 are all shorter than l_u: every element slack
+    radius = 0.98 * L / (2.0 * math.pi)
+    out = np.zeros((max(n - 2, 0), 3))
+    for i in range(n - 2):
+        a = 2.0 * math.pi * (i + 1) / ne
+        out[i, 0] = radius * math.sin(a)
+        out[i, 1] = radius * (1.0 - math.cos(a))
+    return out
+
+
+def initial_state(
+    position,
+    velocity=(0.0, 0.0, 0.0),
+    *,
+    params: np.ndarray,
+    n_nodes: int,
+    quaternion=(1.0, 0.0, 0.0, 0.0),
+    omega=(0.0, 0.0, 0.0),
+) -> np.ndarray:
+    """A state with the vehicle at ``position`` (m) and the tether at rest in its static shape.
+
+    A vehicle on the ground at the anchor gets the tether coiled on the ground (the paper's start).
+    Interior nodes start at rest even when the vehicle moves.
+    """
+    y = np.zeros(state_size(n_nodes))
+    y[S_POS:S_POS + 3] = position
+    y[S_VEL:S_VEL + 3] = velocity
+    y[S_QUAT:S_QUAT + 4] = quaternion
+    y[10:13] = omega
+    if n_nodes > 2 and params[P_TETHER_ON] != 0.0:
+        top = np.asarray(position, dtype=np.float64)
+        if np.hypot(top[0], top[1]) < 1e-6 and top[2] < 1e-6:
+            nodes = ground_coil(params, n_nodes)
+        else:
+            nodes = static_chain(top, params, n_nodes)
+        y[S_NODES:S_NODES + 3 * (n_nodes - 2)] = nodes.ravel()
+    return y
+
+
+# ---- batched --------------------------------------------------------------------------------
+
+
+@njit(cache=True, parallel=True)
+def advance_batch(states, thrust_cmds, times, h, n_substeps, p, c, winds, gusts, n, integrator, min_substep):
+    """``advance`` for a batch: states (N, m), commands (N, 3), times (N,), winds (N, N_WIND),
+    gusts (N, k, 3). One environment per parallel iteration; returns new states (N, m)."""
+    out = np.empty_like(states)
+    for i in prange(states.shape[0]):
+        out[i] = advance(states[i], thrust_cmds[i], times[i], h, n_substeps, p, c, winds[i], gusts[i], n,
+                         integrator, min_substep)
+    return out
