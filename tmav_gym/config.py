@@ -169,12 +169,12 @@ class SimParams:
     """Time steps and integrator."""
 
     sim_dt: float = 0.002  # s, physics step (the paper's T)
-    integrator: str = "fixed"  # "fixed": one ROS2 step per sim_dt; "accurate": switches located
-    min_substep: float = 2e-6  # s, how finely "accurate" locates a slack/taut switch
+    integrator: str = "fixed"  # "fixed": one ROS2 step per sim_dt; "accurate": error-controlled sub-steps
+    tolerance: float = 1e-6  # m and m/s, local error per sub-step of the "accurate" integrator
 
     def validate(self) -> None:
         _positive("sim.sim_dt", self.sim_dt)
-        _positive("sim.min_substep", self.min_substep)
+        _positive("sim.tolerance", self.tolerance)
         if self.integrator not in ("fixed", "accurate"):
             raise ConfigError(f"sim.integrator must be 'fixed' or 'accurate', got {self.integrator!r}")
 

@@ -101,7 +101,7 @@ EPISODE_KEYS = (
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9_.\-]+$")
 
-# Plots: key -> (title, unit). Order is the order of the blueprint grid.
+# Plots: entity name under /<episode>/plots -> view title. Order is the order of the blueprint grid.
 _PLOTS = {
     "position_error": "Position error (m)",
     "rms_error": "RMS error, eq. 26 (m)",
@@ -234,7 +234,8 @@ def _as_array(name: str, key: str, value: Any, shape: tuple[int | None, ...]) ->
     except (TypeError, ValueError) as exc:
         raise ValueError(f"episode {name!r}: {key!r} is not numeric ({exc})") from None
     if arr.ndim != len(shape) or any(s is not None and a != s for a, s in zip(arr.shape, shape, strict=False)):
-        want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+        dims = ", ".join("*" if s is None else str(s) for s in shape)
+        want = f"({dims},)" if len(shape) == 1 else f"({dims})"
         raise ValueError(f"episode {name!r}: {key!r} has shape {arr.shape}, expected {want}")
     return arr
 
@@ -331,7 +332,9 @@ def tension_colors(tension: np.ndarray, t_max: float, t_min: float = 0.0) -> np.
     u = np.clip((np.nan_to_num(tension, nan=t_min + 0.5 * span) - t_min) / span, 0.0, 1.0) * 2.0
     lo = u <= 1.0
     w = np.where(lo, u, u - 1.0)[..., None]
-    c = np.where(lo[..., None], _COOLWARM[0] + w * (_COOLWARM[1] - _COOLWARM[0]), _COOLWARM[1] + w * (_COOLWARM[2] - _COOLWARM[1]))
+    lower = _COOLWARM[0] + w * (_COOLWARM[1] - _COOLWARM[0])
+    upper = _COOLWARM[1] + w * (_COOLWARM[2] - _COOLWARM[1])
+    c = np.where(lo[..., None], lower, upper)
     return np.round(c).astype(np.uint8)
 
 
@@ -363,10 +366,13 @@ def _trail_strips(rr: Any, position: np.ndarray, max_points: int) -> Any:
     s = max(1, math.ceil(T / max(2, max_points)))
     k = np.arange(T)
     lengths = k // s + 1 + (k % s != 0)
-    idx = np.concatenate([np.append(np.arange(0, kk + 1, s), kk) if kk % s else np.arange(0, kk + 1, s) for kk in k])
+    idx = np.concatenate([np.arange(0, kk + 1, s) if kk % s == 0 else np.append(np.arange(0, kk + 1, s), kk) for kk in k])
     values = position[idx].astype(np.float32).reshape(-1)
-    dtype = rr.components.LineStrip3DBatch._ARROW_DATATYPE
     import pyarrow as pa
+
+    # Built directly as the component's arrow type: list<fixed_size_list<float32, 3>> (a batch
+    # given an arrow array of exactly that type is passed through unchanged).
+    dtype = rr.components.LineStrip3DBatch([]).as_arrow_array().type
 
     points = pa.FixedSizeListArray.from_arrays(pa.array(values, type=pa.float32()), type=dtype.value_type)
     offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int32)
@@ -803,7 +809,8 @@ def read_component(
         else:
             continue
         t_all.append(t)
-        v_all.extend(np.asarray(v, dtype=float) if v is not None else np.array([]) for v in batch.column(col_name).to_pylist())
+        rows = batch.column(col_name).to_pylist()
+        v_all.extend(np.array([]) if v is None else np.asarray(v, dtype=float) for v in rows)
     if not found:
         raise KeyError(f"{path}: no component {component!r} on entity {entity!r}")
     t = np.concatenate(t_all)

@@ -17,6 +17,7 @@ from .control.attitude import attitude_wrench
 from .control.saturated import saturate_thrust_vector, saturated_thrust_vector
 from .physics.integrate import step_accurate, step_fixed, tether_state
 from .physics.params import (
+    FASTMATH,
     P_EA,
     P_GRAVITY,
     P_GROUND_ON,
@@ -33,42 +34,43 @@ from .physics.vehicle import rotation_matrix
 
 INTEGRATOR_FIXED = 0
 INTEGRATOR_ACCURATE = 1
+MIN_SUBSTEP = 1e-6  # s, floor of the accurate mode's sub-steps
 
 
-@njit(cache=True)
-def physics_step(state, thrust_cmd, t, h, p, wind, gusts, n, integrator, min_substep):
+@njit(cache=True, fastmath=FASTMATH)
+def physics_step(state, thrust_cmd, t, h, p, wind, gusts, n, integrator, tolerance):
     """One physics step of h seconds under a held thrust-vector command; returns the new state."""
     y = state.copy()
     wrench = attitude_wrench(y, thrust_cmd, p)
     if integrator == INTEGRATOR_ACCURATE:
-        y, _ = step_accurate(y, wrench, t, h, p, wind, gusts, n, min_substep)
+        y, _ = step_accurate(y, wrench, t, h, p, wind, gusts, n, MIN_SUBSTEP)
         return y
     return step_fixed(y, wrench, t, h, p, wind, gusts, n)
 
 
-@njit(cache=True)
-def advance(state, thrust_cmd, t, h, n_substeps, p, c, wind, gusts, n, integrator, min_substep):
+@njit(cache=True, fastmath=FASTMATH)
+def advance(state, thrust_cmd, t, h, n_substeps, p, c, wind, gusts, n, integrator, tolerance):
     """A control step: saturate the command (f_min, f_max, phi_max), then ``n_substeps`` physics steps."""
     cmd = saturate_thrust_vector(thrust_cmd, c)
     y = state
     for k in range(n_substeps):
-        y = physics_step(y, cmd, t + k * h, h, p, wind, gusts, n, integrator, min_substep)
+        y = physics_step(y, cmd, t + k * h, h, p, wind, gusts, n, integrator, tolerance)
     return y
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def body_z_vertical(state):
     """v_3: vertical component of the body Z axis."""
     return rotation_matrix(state[S_QUAT:S_QUAT + 4])[2, 2]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def baseline_command(state, target, c):
     """The paper's controller (eqs 18-25) on the simulator state."""
     return saturated_thrust_vector(state[S_POS:S_POS + 3], state[S_VEL:S_VEL + 3], body_z_vertical(state), target, c)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def tether_readout(state, t, p, wind, gusts, n):
     """(force on the vehicle (3,) N, tension at the vehicle N, tension at the anchor N, nodes (n, 3) m)."""
     if p[P_TETHER_ON] == 0.0:
@@ -79,8 +81,8 @@ def tether_readout(state, t, p, wind, gusts, n):
     return force[n - 1].copy(), max(tension[n - 2], 0.0), max(tension[0], 0.0), nodes
 
 
-@njit(cache=True)
-def run_baseline(state0, target, t0, h, n_steps, ctrl_every, p, c, wind, gusts, n, integrator, min_substep):
+@njit(cache=True, fastmath=FASTMATH)
+def run_baseline(state0, target, t0, h, n_steps, ctrl_every, p, c, wind, gusts, n, integrator, tolerance):
     """Closed loop with the paper's controller, updated every ``ctrl_every`` physics steps.
 
     Returns per sample k = 0..n_steps (time t0 + k h): states (n_steps+1, len(state)), tether force on
@@ -99,7 +101,7 @@ def run_baseline(state0, target, t0, h, n_steps, ctrl_every, p, c, wind, gusts, 
         t = t0 + k * h
         if k % ctrl_every == 0:
             cmd = saturate_thrust_vector(baseline_command(y, target, c), c)
-        y = physics_step(y, cmd, t, h, p, wind, gusts, n, integrator, min_substep)
+        y = physics_step(y, cmd, t, h, p, wind, gusts, n, integrator, tolerance)
         states[k + 1] = y
         f, _, _, _ = tether_readout(y, t + h, p, wind, gusts, n)
         forces[k + 1] = f
@@ -109,7 +111,7 @@ def run_baseline(state0, target, t0, h, n_steps, ctrl_every, p, c, wind, gusts, 
 # ---- initial states ---------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _chain_end(H, V0, p, n):
     """End (horizontal x, vertical z) of the static lumped chain with anchor force (H, V0), and its
     Jacobian d(x, z)/d(H, V0). Element e carries (H, V0 + e w) and stretches by its tension (eq 8)."""
@@ -131,7 +133,7 @@ def _chain_end(H, V0, p, n):
     return x, z, xh, xv, zh, zv
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def static_chain(top, p, n):
     """Interior node positions (n-2, 3) of the lumped tether hanging in still air from O to ``top``.
 
@@ -203,7 +205,7 @@ def static_chain(top, p, n):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def ground_coil(p, n):
     """Interior nodes of a tether lying slack on the ground in a circle through O (the vehicle at O)."""
     ne = n - 1
@@ -250,12 +252,12 @@ def initial_state(
 # ---- batched --------------------------------------------------------------------------------
 
 
-@njit(cache=True, parallel=True)
-def advance_batch(states, thrust_cmds, times, h, n_substeps, p, c, winds, gusts, n, integrator, min_substep):
+@njit(cache=True, fastmath=FASTMATH, parallel=True)
+def advance_batch(states, thrust_cmds, times, h, n_substeps, p, c, winds, gusts, n, integrator, tolerance):
     """``advance`` for a batch: states (N, m), commands (N, 3), times (N,), winds (N, N_WIND),
     gusts (N, k, 3). One environment per parallel iteration; returns new states (N, m)."""
     out = np.empty_like(states)
     for i in prange(states.shape[0]):
         out[i] = advance(states[i], thrust_cmds[i], times[i], h, n_substeps, p, c, winds[i], gusts[i], n,
-                         integrator, min_substep)
+                         integrator, tolerance)
     return out

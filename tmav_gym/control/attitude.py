@@ -19,6 +19,7 @@ import numpy as np
 from numba import njit
 
 from ..physics.params import (
+    FASTMATH,
     P_ATT_IDEAL,
     P_ATT_KR1,
     P_ATT_KW1,
@@ -32,27 +33,32 @@ from ..physics.params import (
 from ..physics.vehicle import quaternion_from_matrix, rotation_matrix, rotor_thrusts_for, wrench_from_rotors
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def desired_attitude(thrust_vector, yaw):
     """R_d whose third column is the unit thrust direction, heading ``yaw`` (rad)."""
     f = math.sqrt(thrust_vector[0] ** 2 + thrust_vector[1] ** 2 + thrust_vector[2] ** 2)
-    b3 = np.array([0.0, 0.0, 1.0]) if f < 1e-12 else thrust_vector / f
-    b1c = np.array([math.cos(yaw), math.sin(yaw), 0.0])
-    b2 = np.cross(b3, b1c)
-    nb2 = math.sqrt(b2[0] ** 2 + b2[1] ** 2 + b2[2] ** 2)
-    if nb2 < 1e-9:  # thrust along b1c: pick any perpendicular heading
-        b2 = np.cross(b3, np.array([0.0, 1.0, 0.0]))
-        nb2 = math.sqrt(b2[0] ** 2 + b2[1] ** 2 + b2[2] ** 2)
-    b2 = b2 / nb2
-    b1 = np.cross(b2, b3)
+    if f < 1e-12:
+        z0, z1, z2 = 0.0, 0.0, 1.0
+    else:
+        z0, z1, z2 = thrust_vector[0] / f, thrust_vector[1] / f, thrust_vector[2] / f
+    c0, c1 = math.cos(yaw), math.sin(yaw)
+    # b2 = b3 x b1c
+    y0, y1, y2 = -z2 * c1, z2 * c0, z0 * c1 - z1 * c0
+    ny = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+    if ny < 1e-9:  # thrust along b1c: use b1c = Y instead
+        y0, y1, y2 = -z2, 0.0, z0
+        ny = math.sqrt(y0 * y0 + y2 * y2)
+    y0, y1, y2 = y0 / ny, y1 / ny, y2 / ny
     R = np.empty((3, 3))
-    R[:, 0] = b1
-    R[:, 1] = b2
-    R[:, 2] = b3
+    R[0, 0] = y1 * z2 - y2 * z1  # b1 = b2 x b3
+    R[1, 0] = y2 * z0 - y0 * z2
+    R[2, 0] = y0 * z1 - y1 * z0
+    R[0, 1], R[1, 1], R[2, 1] = y0, y1, y2
+    R[0, 2], R[1, 2], R[2, 2] = z0, z1, z2
     return R
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def attitude_wrench(state, thrust_vector, p):
     """[f, tau_1, tau_2, tau_3] the rotors deliver for a thrust-vector command, through allocation.
 
@@ -68,13 +74,17 @@ def attitude_wrench(state, thrust_vector, p):
         wrench[0] = f_cmd
         return wrench
     R = rotation_matrix(state[S_QUAT:S_QUAT + 4])
-    E = Rd.T @ R - R.T @ Rd
-    e_r = 0.5 * np.array([E[2, 1], E[0, 2], E[1, 0]])
-    w = state[S_OMEGA:S_OMEGA + 3]
-    inertia = np.array([p[P_I1], p[P_I2], p[P_I3]])
-    tau = np.empty(3)
+    # E = R_d^T R - R^T R_d is skew; e_R = vee(E) / 2
+    E01 = E02 = E10 = E12 = E20 = E21 = 0.0
     for k in range(3):
-        tau[k] = -p[P_ATT_KR1 + k] * e_r[k] - p[P_ATT_KW1 + k] * w[k]
-    h = inertia * w
-    tau += np.cross(w, h)
+        E21 += Rd[k, 2] * R[k, 1] - R[k, 2] * Rd[k, 1]
+        E02 += Rd[k, 0] * R[k, 2] - R[k, 0] * Rd[k, 2]
+        E10 += Rd[k, 1] * R[k, 0] - R[k, 1] * Rd[k, 0]
+    e_r = (0.5 * E21, 0.5 * E02, 0.5 * E10)
+    w0, w1, w2 = state[S_OMEGA], state[S_OMEGA + 1], state[S_OMEGA + 2]
+    h0, h1, h2 = p[P_I1] * w0, p[P_I2] * w1, p[P_I3] * w2
+    tau = np.empty(3)
+    tau[0] = -p[P_ATT_KR1] * e_r[0] - p[P_ATT_KW1] * w0 + (w1 * h2 - w2 * h1)
+    tau[1] = -p[P_ATT_KR1 + 1] * e_r[1] - p[P_ATT_KW1 + 1] * w1 + (w2 * h0 - w0 * h2)
+    tau[2] = -p[P_ATT_KR1 + 2] * e_r[2] - p[P_ATT_KW1 + 2] * w2 + (w0 * h1 - w1 * h0)
     return wrench_from_rotors(rotor_thrusts_for(f_cmd, tau, p), p)

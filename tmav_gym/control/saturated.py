@@ -17,6 +17,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ..physics.params import FASTMATH
+
 # Controller vector slots (packed by ``tmav_gym.config.ControllerParams.to_array``).
 C_K1 = 0  # 1/s^2, height proportional gain
 C_K2 = 1  # 1/s, height derivative gain
@@ -45,7 +47,7 @@ def gains_from_design(overshoot: float, peak_time_s: float) -> tuple[float, floa
     return wn * wn, 2.0 * zeta * wn
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def saturated_thrust_vector(position, velocity, v3, target, c):
     """Eqs 18-25: the thrust vector f v (N, world) for the current state.
 
@@ -73,7 +75,7 @@ def saturated_thrust_vector(position, velocity, v3, target, c):
     return f * v
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def saturate_thrust_vector(thrust_vector, c):
     """Apply the paper's limits to any thrust-vector command: f in [f_min, f_max], tilt <= phi_max.
 

@@ -30,9 +30,18 @@ import numpy as np
 from numba import njit
 
 from .params import (
+    FASTMATH,
+    P_DAMPING,
+    P_EA,
     P_GRAVITY,
     P_GROUND_ON,
+    P_LINEAR_DENSITY,
     P_MASS,
+    P_RHO,
+    P_TENSION_ONLY,
+    P_TETHER_CD,
+    P_TETHER_DIAM,
+    P_TETHER_LENGTH,
     P_TETHER_ON,
     S_NODES,
     S_OMEGA,
@@ -41,21 +50,23 @@ from .params import (
     S_VEL,
 )
 from .tether import (
+    MIN_LENGTH,
+    axial_force,
     axial_jacobian,
+    drag_on_element,
     element_drag,
     element_geometry,
-    is_taut,
     node_forces,
     node_mass,
     tether_tension,
 )
-from .vehicle import angular_acceleration, frame_drag, quaternion_rate, rotation_matrix
+from .vehicle import angular_acceleration, frame_drag, quaternion_rate
 from .wind import wind_velocity
 
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def tether_arrays(state, n):
     """All n node positions and velocities (anchor row 0 at rest at O, vehicle row n-1)."""
     nodes = np.zeros((n, 3))
@@ -71,7 +82,7 @@ def tether_arrays(state, n):
     return nodes, vel
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def tether_state(state, t, p, wind, gusts, n):
     """Tether geometry and forces at a state: (nodes, vel, axis, length, rate, tension, node_force)."""
     nodes, vel = tether_arrays(state, n)
@@ -83,47 +94,112 @@ def tether_state(state, t, p, wind, gusts, n):
     return nodes, vel, axis, length, rate, tension, force
 
 
-@njit(cache=True)
-def rates(state, wrench, t, p, wind, gusts, n):
-    """F(state): the time derivative of the whole state under a held wrench [f, tau_1..3].
+@njit(cache=True, fastmath=FASTMATH)
+def rates_into(state, wrench, t, p, wind, gusts, n, dy, axis, length, rate, tension):
+    """F(state) into ``dy``: the time derivative of the whole state under a held wrench [f, tau_1..3].
 
-    Eq 6 for the vehicle: m r_ddot = f v + m g + D + F_t; eqs 1-5 for its attitude; eq 16 for the
-    interior nodes. ``n`` is the node count (2 for free flight, where the tether is ignored).
+    Eq 6 for the vehicle: m r_ddot = f v + m g + D + F_t (F_t by eq 17); eqs 1-5 for its attitude;
+    eq 16 for the interior nodes, with eqs 8-13 per element. ``n`` is the node count (2 in free
+    flight, where the tether is ignored). Also fills the per-element axis, stretched length,
+    elongation rate and axial force, which the implicit step reuses for its Jacobian.
     """
-    dy = np.empty_like(state)
-    q = state[S_QUAT:S_QUAT + 4]
-    omega = state[S_OMEGA:S_OMEGA + 3]
-    R = rotation_matrix(q)
-    air = wind_velocity(t, wind, gusts)
-    vel_vehicle = state[S_VEL:S_VEL + 3]
-    drag = frame_drag(vel_vehicle, air, p)
     m = p[P_MASS]
-    force = np.empty(3)
-    for k in range(3):
-        force[k] = wrench[0] * R[k, 2] + drag[k]
-    force[2] -= m * p[P_GRAVITY]
+    g = p[P_GRAVITY]
+    air = wind_velocity(t, wind, gusts)
+    q0, q1, q2, q3 = state[S_QUAT], state[S_QUAT + 1], state[S_QUAT + 2], state[S_QUAT + 3]
+    # body Z axis in S_R (third column of the rotation matrix): the thrust direction v
+    v0 = 2.0 * (q1 * q3 + q0 * q2)
+    v1 = 2.0 * (q2 * q3 - q0 * q1)
+    v2 = 1.0 - 2.0 * (q1 * q1 + q2 * q2)
+    dv = frame_drag(state[S_VEL:S_VEL + 3], air, p)
+    fx = wrench[0] * v0 + dv[0]
+    fy = wrench[0] * v1 + dv[1]
+    fz = wrench[0] * v2 + dv[2] - m * g
     nf = n - 2
+    iv = S_NODES + 3 * nf  # first interior node velocity
+    for j in range(S_NODES, state.shape[0]):
+        dy[j] = 0.0
     if p[P_TETHER_ON] != 0.0:
-        _, _, _, _, _, _, nforce = tether_state(state, t, p, wind, gusts, n)
-        for k in range(3):
-            force[k] += nforce[n - 1, k]
+        ne = n - 1
+        l_u = p[P_TETHER_LENGTH] / ne
+        ea, d = p[P_EA], p[P_DAMPING]
+        tension_only = p[P_TENSION_ONLY] != 0.0
+        kd = 0.5 * p[P_RHO] * p[P_TETHER_CD] * p[P_TETHER_DIAM] * l_u
+        half_weight = 0.5 * p[P_LINEAR_DENSITY] * l_u * g
         mi = node_mass(n, p)
+        # node a (the anchor at first) and node b of each element
+        ax = ay = az = 0.0
+        avx = avy = avz = 0.0
+        for e in range(ne):
+            if e < nf:
+                i = S_NODES + 3 * e
+                bx, by, bz = state[i], state[i + 1], state[i + 2]
+                j = iv + 3 * e
+                bvx, bvy, bvz = state[j], state[j + 1], state[j + 2]
+            else:
+                bx, by, bz = state[S_POS], state[S_POS + 1], state[S_POS + 2]
+                bvx, bvy, bvz = state[S_VEL], state[S_VEL + 1], state[S_VEL + 2]
+            d0, d1, d2 = bx - ax, by - ay, bz - az
+            l = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            t0 = t1 = t2 = 0.0
+            lr = 0.0
+            if l > MIN_LENGTH:
+                t0, t1, t2 = d0 / l, d1 / l, d2 / l
+                lr = t0 * (bvx - avx) + t1 * (bvy - avy) + t2 * (bvz - avz)
+            axis[e, 0], axis[e, 1], axis[e, 2] = t0, t1, t2
+            length[e] = l
+            rate[e] = lr
+            T = axial_force(l, lr, l_u, ea, d, tension_only)
+            tension[e] = T
+            D0, D1, D2 = drag_on_element(
+                air[0] - 0.5 * (avx + bvx), air[1] - 0.5 * (avy + bvy), air[2] - 0.5 * (avz + bvz), t0, t1, t2, kd
+            )
+            # eq 16: +T t on node a, -T t on node b, half of drag and weight to each end
+            ga0 = T * t0 + 0.5 * D0
+            ga1 = T * t1 + 0.5 * D1
+            ga2 = T * t2 + 0.5 * D2 - half_weight
+            gb0 = -T * t0 + 0.5 * D0
+            gb1 = -T * t1 + 0.5 * D1
+            gb2 = -T * t2 + 0.5 * D2 - half_weight
+            if e >= 1:
+                j = iv + 3 * (e - 1)
+                dy[j] += ga0
+                dy[j + 1] += ga1
+                dy[j + 2] += ga2
+            if e < nf:
+                j = iv + 3 * e
+                dy[j] += gb0
+                dy[j + 1] += gb1
+                dy[j + 2] += gb2
+            else:  # eq 17: the vehicle feels the last element's tension and half its drag and weight
+                fx += gb0
+                fy += gb1
+                fz += gb2
+            ax, ay, az = bx, by, bz
+            avx, avy, avz = bvx, bvy, bvz
         for i in range(nf):
             for k in range(3):
-                dy[S_NODES + 3 * i + k] = state[S_NODES + 3 * nf + 3 * i + k]
-                dy[S_NODES + 3 * nf + 3 * i + k] = nforce[i + 1, k] / mi
-    else:
-        for j in range(S_NODES, state.shape[0]):
-            dy[j] = 0.0
+                dy[S_NODES + 3 * i + k] = state[iv + 3 * i + k]
+                dy[iv + 3 * i + k] /= mi
     for k in range(3):
-        dy[S_POS + k] = vel_vehicle[k]
-        dy[S_VEL + k] = force[k] / m
-    dy[S_QUAT:S_QUAT + 4] = quaternion_rate(q, omega)
-    dy[S_OMEGA:S_OMEGA + 3] = angular_acceleration(omega, wrench[1:4], p)
+        dy[S_POS + k] = state[S_VEL + k]
+    dy[S_VEL] = fx / m
+    dy[S_VEL + 1] = fy / m
+    dy[S_VEL + 2] = fz / m
+    dy[S_QUAT:S_QUAT + 4] = quaternion_rate(state[S_QUAT:S_QUAT + 4], state[S_OMEGA:S_OMEGA + 3])
+    dy[S_OMEGA:S_OMEGA + 3] = angular_acceleration(state[S_OMEGA:S_OMEGA + 3], wrench[1:4], p)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def rates(state, wrench, t, p, wind, gusts, n):
+    """F(state), allocating (see ``rates_into``)."""
+    dy = np.empty_like(state)
+    ne = n - 1
+    rates_into(state, wrench, t, p, wind, gusts, n, dy, np.empty((ne, 3)), np.empty(ne), np.empty(ne), np.empty(ne))
     return dy
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def inv3(a):
     """Inverse of a 3x3 matrix by cofactors."""
     out = np.empty((3, 3))
@@ -144,7 +220,22 @@ def inv3(a):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _mm3(a, b, out):
+    """out = a b for 3x3 blocks (explicit loops: BLAS calls cost more than the product here)."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = a[i, 0] * b[0, j] + a[i, 1] * b[1, j] + a[i, 2] * b[2, j]
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _mv3_sub(a, x, out):
+    """out -= a x for a 3x3 block and a 3-vector."""
+    for i in range(3):
+        out[i] -= a[i, 0] * x[0] + a[i, 1] * x[1] + a[i, 2] * x[2]
+
+
+@njit(cache=True, fastmath=FASTMATH)
 def factorise(kx, kv, masses, gh):
     """Block Thomas forward factorisation of S = M - gh Kv - gh^2 Kx over nb = len(masses) blocks.
 
@@ -158,23 +249,30 @@ def factorise(kx, kv, masses, gh):
     for b in range(nb):
         for k in range(3):
             diag[b, k, k] = masses[b]
+    gh2 = gh * gh
     for e in range(ne):
-        blk = -gh * kv[e] - gh * gh * kx[e]
-        diag[e] += blk
-        if e >= 1:
-            diag[e - 1] += blk
-            off[e] -= blk
+        for i in range(3):
+            for j in range(3):
+                blk = -gh * kv[e, i, j] - gh2 * kx[e, i, j]
+                diag[e, i, j] += blk
+                if e >= 1:
+                    diag[e - 1, i, j] += blk
+                    off[e, i, j] = -blk
     pivots_inv = np.empty((nb, 3, 3))
     mult = np.zeros((nb, 3, 3))
+    tmp = np.empty((3, 3))
     pivots_inv[0] = inv3(diag[0])
     for b in range(1, nb):
-        w = off[b] @ pivots_inv[b - 1]
-        mult[b] = w
-        pivots_inv[b] = inv3(diag[b] - w @ off[b])
+        _mm3(off[b], pivots_inv[b - 1], mult[b])
+        _mm3(mult[b], off[b], tmp)
+        for i in range(3):
+            for j in range(3):
+                tmp[i, j] = diag[b, i, j] - tmp[i, j]
+        pivots_inv[b] = inv3(tmp)
     return pivots_inv, mult, off
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def solve_stage(pivots_inv, mult, off, kx, masses, gh, rx, rv):
     """Solve (I - gh J) [kx; kv] = [rx; rv] for the (nb, 3) translational blocks."""
     nb = masses.shape[0]
@@ -184,25 +282,31 @@ def solve_stage(pivots_inv, mult, off, kx, masses, gh, rx, rv):
         for k in range(3):
             rhs[b, k] = masses[b] * rv[b, k]
     # + gh Kx rx, element by element (the anchor's rx is zero)
+    diff = np.empty(3)
     for e in range(ne):
-        diff = rx[e].copy()
+        for k in range(3):
+            diff[k] = -gh * (rx[e, k] - (rx[e - 1, k] if e >= 1 else 0.0))
+        _mv3_sub(kx[e], diff, rhs[e])  # rhs[e] += gh Kx (rx_e - rx_{e-1})
         if e >= 1:
-            diff -= rx[e - 1]
-        contrib = gh * (kx[e] @ diff)
-        rhs[e] += contrib
-        if e >= 1:
-            rhs[e - 1] -= contrib
+            for k in range(3):
+                diff[k] = -diff[k]
+            _mv3_sub(kx[e], diff, rhs[e - 1])
     for b in range(1, nb):
-        rhs[b] -= mult[b] @ rhs[b - 1]
+        _mv3_sub(mult[b], rhs[b - 1], rhs[b])
     kvel = np.empty((nb, 3))
-    kvel[nb - 1] = pivots_inv[nb - 1] @ rhs[nb - 1]
-    for b in range(nb - 2, -1, -1):
-        kvel[b] = pivots_inv[b] @ (rhs[b] - off[b + 1] @ kvel[b + 1])
+    acc = np.empty(3)
+    for b in range(nb - 1, -1, -1):
+        for k in range(3):
+            acc[k] = rhs[b, k]
+        if b < nb - 1:
+            _mv3_sub(off[b + 1], kvel[b + 1], acc)
+        for i in range(3):
+            kvel[b, i] = pivots_inv[b, i, 0] * acc[0] + pivots_inv[b, i, 1] * acc[1] + pivots_inv[b, i, 2] * acc[2]
     kpos = rx + gh * kvel
     return kpos, kvel
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _split(dy, n):
     """Translational blocks (nb, 3) of a state derivative: interior nodes then the vehicle."""
     nb = n - 1
@@ -219,7 +323,7 @@ def _split(dy, n):
     return rx, rv
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _merge(out, kpos, kvel, n):
     nb = n - 1
     nf = n - 2
@@ -232,39 +336,76 @@ def _merge(out, kpos, kvel, n):
         out[S_VEL + k] = kvel[nb - 1, k]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _stretched(state, n, p):
-    nodes, vel = tether_arrays(state, n)
-    _, length, _ = element_geometry(nodes, vel)
-    return is_taut(length, p)
+    """Which elements are stretched (their axial law active) at a state."""
+    ne = n - 1
+    out = np.empty(ne, dtype=np.bool_)
+    if p[P_TENSION_ONLY] == 0.0:
+        out[:] = True
+        return out
+    l_u2 = (p[P_TETHER_LENGTH] / ne) ** 2
+    nf = n - 2
+    x0 = y0 = z0 = 0.0
+    for e in range(ne):
+        if e < nf:
+            i = S_NODES + 3 * e
+            x1, y1, z1 = state[i], state[i + 1], state[i + 2]
+        else:
+            x1, y1, z1 = state[S_POS], state[S_POS + 1], state[S_POS + 2]
+        out[e] = (x1 - x0) ** 2 + (y1 - y0) ** 2 + (z1 - z0) ** 2 > l_u2
+        x0, y0, z0 = x1, y1, z1
+    return out
 
 
-@njit(cache=True)
-def _jacobian_for(state, active, n, p):
-    nodes, vel = tether_arrays(state, n)
-    axis, length, rate = element_geometry(nodes, vel)
-    tension = tether_tension(length, rate, p)
-    # Elements made implicit while slack: no negative tension in the geometric stiffness term.
-    for e in range(tension.shape[0]):
-        tension[e] = max(tension[e], 0.0) if p[P_TETHER_ON] != 0.0 else 0.0
-    return axial_jacobian(axis, length, rate, vel, tension, active, p)
+@njit(cache=True, fastmath=FASTMATH)
+def _stretched_ahead(state, dy, h, n, p):
+    """Which elements are stretched at the explicit prediction state + h dy (positions only)."""
+    ne = n - 1
+    out = np.empty(ne, dtype=np.bool_)
+    if p[P_TENSION_ONLY] == 0.0:
+        out[:] = True
+        return out
+    l_u2 = (p[P_TETHER_LENGTH] / ne) ** 2
+    nf = n - 2
+    x0 = y0 = z0 = 0.0
+    for e in range(ne):
+        i = S_NODES + 3 * e if e < nf else S_POS
+        x1 = state[i] + h * dy[i]
+        y1 = state[i + 1] + h * dy[i + 1]
+        z1 = state[i + 2] + h * dy[i + 2]
+        out[e] = (x1 - x0) ** 2 + (y1 - y0) ** 2 + (z1 - z0) ** 2 > l_u2
+        x0, y0, z0 = x1, y1, z1
+    return out
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def ros2_step(state, wrench, t, h, p, wind, gusts, n):
-    """One ROS2 step of length h (s) under a held wrench; returns the new state (not yet projected)."""
-    f0 = rates(state, wrench, t, p, wind, gusts, n)
+    """One ROS2 step of length h (s) under a held wrench.
+
+    Returns the new state (not yet projected) and the local error estimate (same layout).
+    """
+    ne = n - 1
+    axis = np.empty((ne, 3))
+    length = np.empty(ne)
+    rate = np.empty(ne)
+    tension = np.empty(ne)
+    f0 = np.empty_like(state)
+    rates_into(state, wrench, t, p, wind, gusts, n, f0, axis, length, rate, tension)
     if p[P_TETHER_ON] == 0.0:
         # Nothing stiff: ROS2 with J = 0 is Heun's rule.
         y1 = state + h * f0
         f1 = rates(y1, wrench, t + h, p, wind, gusts, n)
-        return state + 0.5 * h * (f0 + f1)
+        return state + 0.5 * h * (f0 + f1), 0.5 * h * (f1 - f0)
     nb = n - 1
     masses = np.full(nb, node_mass(n, p))
     masses[nb - 1] = p[P_MASS]
     gh = GAMMA * h
-    active = _stretched(state, n, p) | _stretched(state + h * f0, n, p)
-    kx, kv = _jacobian_for(state, active, n, p)
+    nodes, vel = tether_arrays(state, n)
+    # Elements made implicit while slack get no negative tension in the geometric stiffness term.
+    geo_tension = np.maximum(tension, 0.0)
+    active = _stretched(state, n, p) | _stretched_ahead(state, f0, h, n, p)
+    kx, kv = axial_jacobian(axis, length, rate, vel, geo_tension, active, p)
     pivots_inv, mult, off = factorise(kx, kv, masses, gh)
     rx, rv = _split(f0, n)
     k1 = f0.copy()
@@ -277,18 +418,20 @@ def ros2_step(state, wrench, t, h, p, wind, gusts, n):
         if not grown.any():
             break
         active |= grown
-        kx, kv = _jacobian_for(state, active, n, p)
+        kx, kv = axial_jacobian(axis, length, rate, vel, geo_tension, active, p)
         pivots_inv, mult, off = factorise(kx, kv, masses, gh)
-    f1 = rates(y1, wrench, t + h, p, wind, gusts, n)
+    f1 = np.empty_like(state)
+    rates_into(y1, wrench, t + h, p, wind, gusts, n, f1, axis, length, rate, tension)
     r2 = f1 - 2.0 * k1
     rx2, rv2 = _split(r2, n)
     kpos, kvel = solve_stage(pivots_inv, mult, off, kx, masses, gh, rx2, rv2)
     k2 = r2.copy()
     _merge(k2, kpos, kvel, n)
-    return state + h * (1.5 * k1 + 0.5 * k2)
+    # the embedded first-order solution is y0 + h k1; their difference estimates the local error
+    return state + h * (1.5 * k1 + 0.5 * k2), 0.5 * h * (k1 + k2)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def project(state, n, p):
     """After a step: unit quaternion, and (with the ground on) nothing below z = 0.
 
@@ -311,42 +454,72 @@ def project(state, n, p):
     return state
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def step_fixed(state, wrench, t, h, p, wind, gusts, n):
     """Advance by h with one ROS2 step (the fast default)."""
-    return project(ros2_step(state, wrench, t, h, p, wind, gusts, n), n, p)
+    y, _ = ros2_step(state, wrench, t, h, p, wind, gusts, n)
+    return project(y, n, p)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
+def element_lengths(state, n):
+    """Stretched length (m) and elongation rate (m/s) of every element, straight from the state."""
+    nodes, vel = tether_arrays(state, n)
+    _, length, rate = element_geometry(nodes, vel)
+    return length, rate
+
+
+@njit(cache=True, fastmath=FASTMATH)
 def step_accurate(state, wrench, t, h, p, wind, gusts, n, min_substep):
-    """Advance by h with ROS2 sub-steps that locate every slack/taut switch.
+    """Advance by h with ROS2 sub-steps that end at every slack/taut switch (event location).
 
-    A sub-step across which any element changes between slack and stretched is halved until it is
-    no longer than ``min_substep`` (s); the sub-step after a switch grows back by doubling.
-    Returns (new state, number of ROS2 sub-steps taken).
+    A switch (an element's length crossing l_u) is a kink in the force law: a step across it
+    linearises the wrong law for part of the step, and the ~50 us snap that follows makes that
+    error large. So each sub-step is cut where the first switch is predicted, from each element's
+    length and elongation rate (l_u - l)/l_dot, and a sub-step whose end shows a switch that was
+    not predicted is retried, cut by the secant estimate of its crossing time; sub-steps never go
+    below ``min_substep`` (s). The snap itself then falls at the start of a sub-step, where the
+    L-stable scheme absorbs it. Returns (new state, number of ROS2 sub-steps).
     """
     y = state.copy()
     if p[P_TETHER_ON] == 0.0:
         return step_fixed(y, wrench, t, h, p, wind, gusts, n), 1
+    ne = n - 1
+    l_u = p[P_TETHER_LENGTH] / ne
+    literal = p[P_TENSION_ONLY] == 0.0
     done = 0.0
-    trial = h
     count = 0
-    before = _stretched(y, n, p)
+    length, rate = element_lengths(y, n)
     while done < h * (1.0 - 1e-12):
-        hs = min(trial, h - done)
-        y_new = project(ros2_step(y, wrench, t + done, hs, p, wind, gusts, n), n, p)
-        count += 1
-        after = _stretched(y_new, n, p)
-        switched = False
-        for e in range(after.shape[0]):
-            if after[e] != before[e]:
-                switched = True
+        hs = h - done
+        if not literal:
+            for e in range(ne):
+                gap = l_u - length[e]
+                if gap > 0.0 and rate[e] > 0.0:  # slack, closing: predicted snap
+                    hs = min(hs, gap / rate[e])
+                elif gap < 0.0 and rate[e] < 0.0:  # stretched, shortening: predicted release
+                    hs = min(hs, gap / rate[e])
+            hs = min(max(hs * 1.001, min_substep), h - done)
+        for _ in range(30):
+            y_new, _err = ros2_step(y, wrench, t + done, hs, p, wind, gusts, n)
+            count += 1
+            y_new = project(y_new, n, p)
+            length_new, rate_new = element_lengths(y_new, n)
+            if literal or hs <= min_substep:
                 break
-        if switched and hs > min_substep:
-            trial = max(0.5 * hs, min_substep)
-            continue
+            # an unpredicted switch inside the step: cut at the earliest secant crossing estimate
+            frac = 1.0
+            for e in range(ne):
+                a0 = length[e] - l_u
+                a1 = length_new[e] - l_u
+                if (a0 > 0.0) != (a1 > 0.0):
+                    fe = a0 / (a0 - a1)
+                    if fe < frac:
+                        frac = fe
+            if frac >= 0.98:
+                break
+            hs = max(hs * frac * 1.001, min_substep)
         y = y_new
+        length, rate = length_new, rate_new
         done += hs
-        before = after
-        trial = min(2.0 * hs, h) if not switched else hs
     return y, count

@@ -71,3 +71,8 @@ S_NODES = 13
 def state_size(n_nodes: int) -> int:
     """Length of the state vector for a tether of ``n_nodes`` nodes (free flight: any n, no nodes used)."""
     return S_NODES + 6 * (n_nodes - 2)
+
+
+# Fast-math flags for the kernels: reassociation, contraction and fast reciprocals and functions,
+# but never the "no NaN / no inf" assumptions, so non-finite states stay detectable.
+FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}

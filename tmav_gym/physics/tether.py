@@ -19,6 +19,7 @@ import numpy as np
 from numba import njit
 
 from .params import (
+    FASTMATH,
     P_DAMPING,
     P_EA,
     P_GRAVITY,
@@ -34,20 +35,20 @@ from .params import (
 MIN_LENGTH = 1e-9
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def loading_normal(c, s):
     """f_p(theta) of Buckham / Driscoll-Nahon from cos(theta), sin(theta); f_p(0)=0, f_p(pi/2)=1."""
     return 0.5 - 0.1 * c + 0.1 * s - 0.4 * (c * c - s * s) - 0.011 * (2.0 * s * c)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def loading_tangential(theta):
     """f_q(theta), theta in [0, pi/2]; f_q(0) = 0.0201, f_q(pi/2) ~ 0."""
     t = theta
     return 0.01 * (2.008 + t * (-0.3858 + t * (1.9159 + t * (-4.1615 + t * (3.5064 - 1.1873 * t)))))
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def element_geometry(nodes, node_vel):
     """Per element: unit axis t (n-1, 3), stretched length l_s (n-1,), elongation rate (n-1,)."""
     ne = nodes.shape[0] - 1
@@ -72,70 +73,69 @@ def element_geometry(nodes, node_vel):
     return axis, length, rate
 
 
-@njit(cache=True)
-def is_taut(length, p):
-    """Elements whose axial law is active (all of them under the literal law)."""
-    l_u = p[P_TETHER_LENGTH] / length.shape[0]
-    if p[P_TENSION_ONLY] == 0.0:
-        return np.ones(length.shape[0], dtype=np.bool_)
-    return length > l_u
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def axial_force(length, rate, l_u, ea, d, tension_only):
+    """Eqs 8-10 for one element: EA eps + d l_dot (N, positive pulls its ends together); 0 when slack."""
+    strain = (length - l_u) / l_u
+    if tension_only and strain <= 0.0:
+        return 0.0
+    return ea * strain + d * rate
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def tether_tension(length, rate, p):
-    """Eqs 8-10: axial force T + P of each element (N, positive pulls the end nodes together)."""
+    """``axial_force`` of every element (N)."""
     ne = length.shape[0]
     l_u = p[P_TETHER_LENGTH] / ne
-    ea, d = p[P_EA], p[P_DAMPING]
-    active = is_taut(length, p)
-    out = np.zeros(ne)
+    out = np.empty(ne)
     for e in range(ne):
-        if active[e]:
-            out[e] = ea * (length[e] - l_u) / l_u + d * rate[e]
+        out[e] = axial_force(length[e], rate[e], l_u, p[P_EA], p[P_DAMPING], p[P_TENSION_ONLY] != 0.0)
     return out
 
 
-@njit(cache=True)
-def element_drag(axis, node_vel, wind, p):
-    """Eqs 11-13: drag on each element (N, world) from the air velocity relative to its midpoint.
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def drag_on_element(u0, u1, u2, t0, t1, t2, k):
+    """Eqs 11-13 for one element: drag (N, world) from the air velocity u relative to its midpoint.
 
-    u = wind - (midpoint velocity); theta = angle between the element axis and u, in [0, pi/2].
-    Normal part 1/2 rho C_d d_c l_u f_p(theta) |u|^2 along u's component normal to the axis;
-    tangential part 1/2 rho C_d d_c l_u f_q(theta) |u|^2 along the axis, signed like u's axial part.
+    ``t`` is the unit axis (zero for a zero-length element), ``k = 1/2 rho C_d d_c l_u``;
+    theta = angle between the axis and u, in [0, pi/2]. Normal part k f_p(theta) |u|^2 along u's
+    component normal to the axis; tangential part k f_q(theta) |u|^2 along the axis, signed like u's.
     """
+    speed2 = u0 * u0 + u1 * u1 + u2 * u2
+    if speed2 < 1e-24:
+        return 0.0, 0.0, 0.0
+    speed = math.sqrt(speed2)
+    ua = u0 * t0 + u1 * t1 + u2 * t2
+    n0 = u0 - ua * t0
+    n1 = u1 - ua * t1
+    n2 = u2 - ua * t2
+    un = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    theta = math.atan2(un, abs(ua))
+    kn = 0.0
+    if un > 1e-12:
+        kn = k * speed2 * loading_normal(abs(ua) / speed, un / speed) / un
+    kt = k * speed2 * loading_tangential(theta) * (1.0 if ua >= 0.0 else -1.0)
+    return kn * n0 + kt * t0, kn * n1 + kt * t1, kn * n2 + kt * t2
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def element_drag(axis, node_vel, wind, p):
+    """``drag_on_element`` for every element, from node velocities (n, 3) and a uniform wind (3,)."""
     ne = axis.shape[0]
-    l_u = p[P_TETHER_LENGTH] / ne
-    k = 0.5 * p[P_RHO] * p[P_TETHER_CD] * p[P_TETHER_DIAM] * l_u
-    out = np.zeros((ne, 3))
+    k = 0.5 * p[P_RHO] * p[P_TETHER_CD] * p[P_TETHER_DIAM] * p[P_TETHER_LENGTH] / ne
+    out = np.empty((ne, 3))
     for e in range(ne):
-        u0 = wind[0] - 0.5 * (node_vel[e, 0] + node_vel[e + 1, 0])
-        u1 = wind[1] - 0.5 * (node_vel[e, 1] + node_vel[e + 1, 1])
-        u2 = wind[2] - 0.5 * (node_vel[e, 2] + node_vel[e + 1, 2])
-        speed2 = u0 * u0 + u1 * u1 + u2 * u2
-        if speed2 < 1e-24:
-            continue
-        speed = math.sqrt(speed2)
-        ua = u0 * axis[e, 0] + u1 * axis[e, 1] + u2 * axis[e, 2]
-        n0 = u0 - ua * axis[e, 0]
-        n1 = u1 - ua * axis[e, 1]
-        n2 = u2 - ua * axis[e, 2]
-        un = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
-        c = abs(ua) / speed
-        s = un / speed
-        theta = math.atan2(un, abs(ua))
-        kn = k * speed2 * loading_normal(c, s)
-        if un > 1e-12:
-            out[e, 0] += kn * n0 / un
-            out[e, 1] += kn * n1 / un
-            out[e, 2] += kn * n2 / un
-        kt = k * speed2 * loading_tangential(theta) * (1.0 if ua >= 0.0 else -1.0)
-        out[e, 0] += kt * axis[e, 0]
-        out[e, 1] += kt * axis[e, 1]
-        out[e, 2] += kt * axis[e, 2]
+        d0, d1, d2 = drag_on_element(
+            wind[0] - 0.5 * (node_vel[e, 0] + node_vel[e + 1, 0]),
+            wind[1] - 0.5 * (node_vel[e, 1] + node_vel[e + 1, 1]),
+            wind[2] - 0.5 * (node_vel[e, 2] + node_vel[e + 1, 2]),
+            axis[e, 0], axis[e, 1], axis[e, 2], k,
+        )
+        out[e, 0], out[e, 1], out[e, 2] = d0, d1, d2
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def node_forces(axis, tension, drag, p):
     """Eq 16 for every node and eq 17 for the vehicle end: (n, 3) forces, N.
 
@@ -158,13 +158,13 @@ def node_forces(axis, tension, drag, p):
     return f
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def node_mass(n_nodes, p):
     """Eqs 14-15: an interior node carries half of each adjacent element, lambda l_u (kg)."""
     return p[P_LINEAR_DENSITY] * p[P_TETHER_LENGTH] / (n_nodes - 1)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def axial_jacobian(axis, length, rate, node_vel, tension, active, p):
     """Exact Jacobian blocks of the axial force (eqs 8-10) on each element's far node.
 

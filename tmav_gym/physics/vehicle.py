@@ -11,6 +11,7 @@ import numpy as np
 from numba import njit
 
 from .params import (
+    FASTMATH,
     P_ARM,
     P_FRAME_AREA,
     P_FRAME_CD,
@@ -26,7 +27,7 @@ from .params import (
 N_ROTORS = 8
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def rotation_matrix(q):
     """Body -> world rotation matrix of a unit quaternion (w, x, y, z)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -43,7 +44,7 @@ def rotation_matrix(q):
     return R
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def quaternion_from_matrix(R):
     """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method, stable for any angle)."""
     q = np.empty(4)
@@ -77,7 +78,7 @@ def quaternion_from_matrix(R):
     return q
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def quaternion_rate(q, omega):
     """Eqs 1-3: q_dot = Omega(omega) q, with omega in S_B."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -90,7 +91,7 @@ def quaternion_rate(q, omega):
     return dq
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def angular_acceleration(omega, torque, p):
     """Eqs 4-5: I omega_dot = tau - omega x (I omega), diagonal inertia."""
     i1, i2, i3 = p[P_I1], p[P_I2], p[P_I3]
@@ -102,7 +103,7 @@ def angular_acceleration(omega, torque, p):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def frame_drag(velocity, wind, p):
     """Eq 7 along the relative air velocity: D = 1/2 rho C_d A_o |u| u, u = wind - r_dot (N, world)."""
     u0 = wind[0] - velocity[0]
@@ -116,7 +117,14 @@ def frame_drag(velocity, wind, p):
     return out
 
 
-@njit(cache=True)
+_R2 = math.sqrt(0.5)
+# cos / sin of rotor i's angle 45 i degrees from X_B, and its spin direction
+ROTOR_COS = (1.0, _R2, 0.0, -_R2, -1.0, -_R2, 0.0, _R2)
+ROTOR_SIN = (0.0, _R2, 1.0, _R2, 0.0, -_R2, -1.0, -_R2)
+ROTOR_SPIN = (1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0)
+
+
+@njit(cache=True, fastmath=FASTMATH)
 def allocation_matrix(p):
     """Rotor thrusts (N, 8) -> [total thrust f (N), tau_1, tau_2, tau_3 (N m)] for the flat octocopter.
 
@@ -127,32 +135,30 @@ def allocation_matrix(p):
     A = np.empty((4, N_ROTORS))
     arm, k_tau = p[P_ARM], p[P_YAW_COEF]
     for i in range(N_ROTORS):
-        psi = i * math.pi / 4.0
         A[0, i] = 1.0
-        A[1, i] = arm * math.sin(psi)
-        A[2, i] = -arm * math.cos(psi)
-        A[3, i] = k_tau * (1.0 if i % 2 == 0 else -1.0)
+        A[1, i] = arm * ROTOR_SIN[i]
+        A[2, i] = -arm * ROTOR_COS[i]
+        A[3, i] = k_tau * ROTOR_SPIN[i]
     return A
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def rotor_thrusts_for(thrust, torque, p):
     """Per-rotor thrusts (N) that realise (f, tau) within [rotor_min, rotor_max].
 
-    Minimum-norm allocation (pseudo-inverse of ``allocation_matrix``); when a rotor would leave its
-    range, the collective part is shifted first so that attitude torques keep priority (as flight
-    stacks do), and what still does not fit is clipped. The result is what the rotors really give.
+    Minimum-norm allocation (pseudo-inverse of ``allocation_matrix``; for this symmetric layout
+    A A^T = diag(8, 4 l^2, 4 l^2, 8 k^2)); when a rotor would leave its range, the collective part
+    is shifted first so that attitude torques keep priority (as flight stacks do), and what still
+    does not fit is clipped. The result is what the rotors really give.
     """
-    A = allocation_matrix(p)
     arm, k_tau = p[P_ARM], p[P_YAW_COEF]
-    # For this symmetric layout A A^T is diagonal: [8, 4 l^2, 4 l^2, 8 k^2].
     out = np.empty(N_ROTORS)
     lo, hi = p[P_ROTOR_MIN], p[P_ROTOR_MAX]
     dmin = 1e300
     dmax = -1e300
     for i in range(N_ROTORS):
-        d = (A[1, i] * torque[0] + A[2, i] * torque[1]) / (4.0 * arm * arm) + A[3, i] * torque[2] / (
-            8.0 * k_tau * k_tau
+        d = (ROTOR_SIN[i] * torque[0] - ROTOR_COS[i] * torque[1]) / (4.0 * arm) + ROTOR_SPIN[i] * torque[2] / (
+            8.0 * k_tau
         )
         out[i] = d
         dmin = min(dmin, d)
@@ -167,7 +173,14 @@ def rotor_thrusts_for(thrust, torque, p):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def wrench_from_rotors(rotor_thrusts, p):
     """[f, tau_1, tau_2, tau_3] from per-rotor thrusts."""
-    return allocation_matrix(p) @ rotor_thrusts
+    arm, k_tau = p[P_ARM], p[P_YAW_COEF]
+    w = np.zeros(4)
+    for i in range(N_ROTORS):
+        w[0] += rotor_thrusts[i]
+        w[1] += arm * ROTOR_SIN[i] * rotor_thrusts[i]
+        w[2] -= arm * ROTOR_COS[i] * rotor_thrusts[i]
+        w[3] += k_tau * ROTOR_SPIN[i] * rotor_thrusts[i]
+    return w

@@ -11,6 +11,7 @@ import numpy as np
 from numba import njit
 
 from .params import (
+    FASTMATH,
     W_AMPLITUDE,
     W_DIR_X,
     W_DIR_Y,
@@ -23,7 +24,7 @@ from .params import (
 )
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def wind_velocity(t, wind, gusts):
     """Air velocity (m/s, world) at time t (s): mean + A sin(2 pi f t + phase) along (dir_x, dir_y) + gusts."""
     s = wind[W_AMPLITUDE] * math.sin(2.0 * math.pi * wind[W_FREQUENCY] * t + wind[W_PHASE])

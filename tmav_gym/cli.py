@@ -1,0 +1,137 @@
+"""The ``tmav`` console command.
+
+    tmav reproduce [--out DIR] [--json] [--attitude geometric|ideal] [--config FILE]
+    tmav bench | train | evaluate | replay ...   (arguments are passed on to their modules)
+
+Imports are lazy so that ``tmav --help`` does not load numpy, numba or matplotlib.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import Sequence
+
+# subcommand -> (module, function, what it does). Each function gets the list of the remaining
+# command-line strings (everything after the subcommand) and returns an exit code or None.
+DELEGATED = {
+    "bench": ("tmav_gym.bench", "main", "speed benchmarks of the simulator kernels"),
+    "train": ("agents.train_ppo", "cli", "train a PPO agent"),
+    "evaluate": ("agents.evaluate", "cli", "evaluate agents against the paper's controller"),
+    "replay": ("tmav_gym.replay", "cli", "replay episodes in Rerun"),
+}
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from exc
+    if not value > 0.0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="tmav",
+        description="Tethered octocopter hovering in wind: the paper's runs, benchmarks, agents, replay.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    rp = sub.add_parser(
+        "reproduce",
+        help="the paper's Section 4 runs (Fig. 4, Fig. 5) and its claims",
+        description="Run the 8 cases (free/tethered x 3, 5, 7, 9 m/s sinusoidal X wind at 0.5 Hz, "
+        "[0,0,0] -> [0,0,10] m, 10 s at 2 ms), the Fig. 5 tether shapes, check the paper's claims "
+        "and write the figures.",
+    )
+    rp.add_argument("--out", default="out/reproduce", metavar="DIR",
+                    help="directory for the PNG figures (default: out/reproduce)")
+    rp.add_argument("--json", action="store_true", help="print only JSON on stdout")
+    rp.add_argument("--attitude", choices=("geometric", "ideal"), default=None,
+                    help="attitude loop (default: the config's, geometric for the paper's defaults)")
+    rp.add_argument("--config", metavar="FILE", default=None,
+                    help="TOML config (e.g. configs/paper.toml, configs/accurate.toml); default: the paper")
+    rp.add_argument("--duration", type=_positive_float, default=None, metavar="S",
+                    help="seconds per case (default 10, the paper's; shorter runs are for quick checks)")
+    rp.add_argument("--hover-start", type=float, default=None, metavar="S",
+                    help="start of the hover window in s (default 5); the window ends with the run")
+    rp.add_argument("--fig5-settle", type=_positive_float, default=None, metavar="S",
+                    help="seconds of constant wind before the Fig. 5 shapes are taken (default 30)")
+    rp.set_defaults(func=_cmd_reproduce)
+
+    for name, (module, func, what) in DELEGATED.items():
+        sp = sub.add_parser(name, help=f"{what} ({module}.{func})", add_help=False,
+                            description=f"{what}; the arguments go to {module}.{func}.")
+        sp.add_argument("args", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
+        sp.set_defaults(func=lambda a, _name=name: _delegate(_name, a.args))
+    return parser
+
+
+def _delegate(name: str, rest: Sequence[str]) -> int:
+    """Import the module of a delegated subcommand and call its function with ``rest``."""
+    module_name, func_name, _ = DELEGATED[name]
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        missing = exc.name or ""
+        if module_name == missing or module_name.startswith(missing + "."):
+            print(f"tmav {name}: not available yet: module {module_name!r} is missing "
+                  f"(this command runs {module_name}.{func_name}).", file=sys.stderr)
+        else:
+            print(f"tmav {name}: {module_name} needs {missing!r}, which is not installed ({exc}). "
+                  f"Try: pip install -e '.[train,replay]'", file=sys.stderr)
+        return 2
+    func = getattr(module, func_name, None)
+    if not callable(func):
+        print(f"tmav {name}: module {module_name!r} has no function {func_name!r} yet.", file=sys.stderr)
+        return 2
+    code = func(list(rest))
+    return int(code) if isinstance(code, (int, bool)) else 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    import json
+
+    from . import scenarios
+    from .config import ConfigError, load_config
+
+    base = None
+    if args.config is not None:
+        try:
+            base = load_config(args.config)
+        except (ConfigError, OSError) as exc:
+            print(f"tmav reproduce: {exc}", file=sys.stderr)
+            return 2
+    duration = args.duration if args.duration is not None else scenarios.DURATION
+    hover_start = args.hover_start if args.hover_start is not None else scenarios.HOVER_WINDOW[0]
+    if not 0.0 <= hover_start < duration:
+        print(f"tmav reproduce: --hover-start {hover_start} must be in [0, {duration}) s", file=sys.stderr)
+        return 2
+    kwargs = {}
+    if args.fig5_settle is not None:
+        kwargs["fig5_settle"] = args.fig5_settle
+    rep = scenarios.reproduce(args.out, attitude=args.attitude, config=base, duration=duration,
+                              hover_window=(hover_start, duration), **kwargs)
+    if args.json:
+        print(json.dumps(rep.to_dict()))
+    else:
+        print(scenarios.format_table(rep))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in DELEGATED:
+        # everything after a delegated subcommand (options included) belongs to its module
+        return _delegate(argv[0], argv[1:])
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,359 @@
+"""Compiled per-step kernels shared by the single and the batched hover env.
+
+Every function here is a pure function of arrays. The batched versions run the single-env
+functions in a ``prange`` loop, so environment ``i`` of a batch computes exactly what a single env
+computes. The physics itself is ``sim.advance`` / ``sim.advance_batch``, called from Python.
+
+numba's on-disk cache only watches the file that defines a function, not the files of the
+functions it calls (``sim.py``, ``physics/``, ``control/``), which are being changed by others. So
+on import this module compares a digest of those files with the one stored beside its cache and,
+if they differ, bumps its own modification time, which makes numba recompile these kernels.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+
+def _refresh_cache_stamp() -> None:
+    here = Path(__file__)
+    pkg = here.parent.parent
+    deps = [pkg / "sim.py", *sorted((pkg / "physics").glob("*.py")), *sorted((pkg / "control").glob("*.py"))]
+    try:
+        digest = hashlib.sha256(b"".join(p.read_bytes() for p in deps if p.exists())).hexdigest()
+        stamp = here.parent / "__pycache__" / f"{here.stem}.deps"
+        if stamp.exists() and stamp.read_text() == digest:
+            return
+        os.utime(here)
+        stamp.parent.mkdir(exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:  # read-only install: nothing to refresh
+        pass
+
+
+_refresh_cache_stamp()
+
+import math  # noqa: E402
+
+import numpy as np  # noqa: E402
+from numba import njit, prange  # noqa: E402
+
+from .. import sim  # noqa: E402
+from ..control.saturated import C_F_MAX, C_F_MIN, C_PHI_MAX, saturate_thrust_vector  # noqa: E402
+from ..physics.params import S_OMEGA, S_POS, S_QUAT, S_VEL  # noqa: E402
+from ..physics.vehicle import rotation_matrix  # noqa: E402
+from ..physics.wind import wind_velocity  # noqa: E402
+
+MODE_DIRECT = 0
+MODE_RESIDUAL = 1
+
+# ---- env settings vector ``e`` -------------------------------------------------------------
+E_MODE = 0  # MODE_DIRECT | MODE_RESIDUAL
+E_RESIDUAL_SCALE = 1  # N per unit action, residual mode
+E_FLOOR = 2  # m, crash height
+E_MAX_DISTANCE = 3  # m, |r - r_d| beyond which the episode ends
+E_W_RATE = 4  # action-rate penalty weight
+E_W_TILT = 5  # tilt penalty weight, 1/rad
+E_TERM_CONST = 6  # termination penalty, constant part
+E_TERM_PER_STEP = 7  # termination penalty per remaining step
+E_ATT_MATRIX = 8  # 1: rotation-matrix columns in obs, 0: quaternion
+E_OBS_WIND = 9  # 1: wind velocity appended to obs
+E_NOISE = 10  # 1: sensor noise on
+N_E = 11
+
+# ---- per-step record (float64) ---------------------------------------------------------------
+R_POS = 0  # 3
+R_VEL = 3  # 3
+R_QUAT = 6  # 4
+R_OMEGA = 10  # 3
+R_ERR = 13  # 3, r - r_d
+R_RMS = 16  # eq 26
+R_TENSION = 17  # N at the vehicle
+R_ANCHOR = 18  # N at the anchor
+R_WIND = 19  # 3, m/s at the vehicle
+R_THRUST = 22  # 3, saturated command, N world
+R_TILT = 25  # rad, body Z from vertical
+R_FORCE = 26  # 3, tether force on the vehicle, N world
+R_REWARD = 29
+R_REW_RMS = 30
+R_REW_RATE = 31
+R_REW_TILT = 32
+R_REW_TERM = 33
+R_CRASHED = 34
+R_OUT_OF_BOUNDS = 35
+R_NONFINITE = 36
+R_TERMINATED = 37
+R_ARMED = 38  # 1 once the vehicle has been above the floor
+R_ERR2 = 39  # |e|^2 / 3 (for the episode RMS)
+N_REC = 40
+
+
+@njit(cache=True)
+def direct_thrust(a, c):
+    """Direct action map: a in [-1, 1]^3 -> thrust vector (N, world).
+
+    f = f_min + (a_2 + 1) / 2 (f_max - f_min); h = (a_0, a_1) / max(1, |(a_0, a_1)|);
+    T = f (sin(phi_max) h_0, sin(phi_max) h_1, sqrt(1 - sin^2(phi_max) |h|^2)).
+    A bijection from the unit disc x [-1, 1] onto the paper's feasible set (|T| in [f_min, f_max],
+    tilt <= phi_max), the same structure as eqs 21-25 (v_12 = sin(phi_max) h).
+    """
+    f = c[C_F_MIN] + 0.5 * (a[2] + 1.0) * (c[C_F_MAX] - c[C_F_MIN])
+    h0, h1 = a[0], a[1]
+    nh2 = h0 * h0 + h1 * h1
+    if nh2 > 1.0:
+        nh = math.sqrt(nh2)
+        h0 /= nh
+        h1 /= nh
+        nh2 = h0 * h0 + h1 * h1
+    s = math.sin(c[C_PHI_MAX])
+    out = np.empty(3)
+    out[0] = f * s * h0
+    out[1] = f * s * h1
+    out[2] = f * math.sqrt(max(1.0 - s * s * nh2, 0.0))
+    return out
+
+
+@njit(cache=True)
+def direct_action(thrust, c):
+    """Inverse of ``direct_thrust`` on the saturated command (what the vehicle would fly)."""
+    t = saturate_thrust_vector(thrust, c)
+    f = math.sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2])
+    s = math.sin(c[C_PHI_MAX])
+    a = np.empty(3)
+    a[0] = t[0] / (f * s)
+    a[1] = t[1] / (f * s)
+    a[2] = 2.0 * (f - c[C_F_MIN]) / (c[C_F_MAX] - c[C_F_MIN]) - 1.0
+    for k in range(3):
+        a[k] = min(max(a[k], -1.0), 1.0)
+    return a
+
+
+@njit(cache=True)
+def prepare_one(action, state, target, c, e, a_out, cmd_out):
+    """Clip the action to [-1, 1] (into a_out) and map it to a thrust-vector command (into cmd_out)."""
+    for k in range(3):
+        a_out[k] = min(max(action[k], -1.0), 1.0)
+    if e[E_MODE] == MODE_RESIDUAL:
+        base = sim.baseline_command(state, target, c)
+        scale = e[E_RESIDUAL_SCALE]
+        for k in range(3):
+            cmd_out[k] = base[k] + scale * a_out[k]
+    else:
+        t = direct_thrust(a_out, c)
+        for k in range(3):
+            cmd_out[k] = t[k]
+
+
+@njit(cache=True)
+def prepare(action, state, target, c, e):
+    a = np.empty(3)
+    cmd = np.empty(3)
+    prepare_one(action, state, target, c, e, a, cmd)
+    return a, cmd
+
+
+@njit(cache=True, parallel=True)
+def prepare_batch(actions, states, targets, c, e):
+    n_env = actions.shape[0]
+    a = np.empty((n_env, 3))
+    cmd = np.empty((n_env, 3))
+    for i in prange(n_env):
+        prepare_one(actions[i], states[i], targets[i], c, e, a[i], cmd[i])
+    return a, cmd
+
+
+@njit(cache=True)
+def _all_finite(x):
+    for j in range(x.shape[0]):
+        if not math.isfinite(x[j]):
+            return False
+    return True
+
+
+@njit(cache=True)
+def observe_one(state, prev_state, t, p, c, wind, gusts, n, target, action, prev_action, cmd, noise, noise_std,
+                obs_high, e, armed, remaining, obs_out, rec_out, nodes_out):
+    """Observation, reward, termination and the info record after a step.
+
+    A non-finite ``state`` is flagged and everything is computed from ``prev_state`` instead.
+    ``action``: the clipped action just applied (the obs's "previous action" slot);
+    ``prev_action``: the one before (action-rate penalty); ``remaining``: steps left after this one.
+    """
+    finite = _all_finite(state)
+    y = state if finite else prev_state
+    force, tension, anchor, nodes = sim.tether_readout(y, t, p, wind, gusts, n)
+    for i in range(n):
+        for k in range(3):
+            nodes_out[i, k] = nodes[i, k]
+    q = y[S_QUAT:S_QUAT + 4]
+    R = rotation_matrix(q)
+    air = wind_velocity(t, wind, gusts)
+    thrust = saturate_thrust_vector(cmd, c)
+
+    err2 = 0.0
+    for k in range(3):
+        rec_out[R_POS + k] = y[S_POS + k]
+        rec_out[R_VEL + k] = y[S_VEL + k]
+        rec_out[R_OMEGA + k] = y[S_OMEGA + k]
+        ek = y[S_POS + k] - target[k]
+        rec_out[R_ERR + k] = ek
+        err2 += ek * ek
+        rec_out[R_WIND + k] = air[k]
+        rec_out[R_THRUST + k] = thrust[k]
+        rec_out[R_FORCE + k] = force[k]
+    for k in range(4):
+        rec_out[R_QUAT + k] = q[k]
+    dist = math.sqrt(err2)
+    rms = math.sqrt(err2 / 3.0)
+    tilt = math.acos(min(max(R[2, 2], -1.0), 1.0))
+    rec_out[R_RMS] = rms
+    rec_out[R_ERR2] = err2 / 3.0
+    rec_out[R_TENSION] = tension
+    rec_out[R_ANCHOR] = anchor
+    rec_out[R_TILT] = tilt
+
+    # ---- observation
+    d = obs_out.shape[0]
+    buf = np.empty(d)
+    for k in range(3):
+        buf[k] = rec_out[R_ERR + k]
+        buf[3 + k] = y[S_VEL + k]
+    j = 6
+    if e[E_ATT_MATRIX] != 0.0:
+        for col in range(3):
+            for row in range(3):
+                buf[j] = R[row, col]
+                j += 1
+    else:
+        sign = -1.0 if q[0] < 0.0 else 1.0
+        for k in range(4):
+            buf[j] = sign * q[k]
+            j += 1
+    for k in range(3):
+        buf[j] = y[S_OMEGA + k]
+        j += 1
+    for k in range(3):  # load cell: tether force in the body frame, R^T F
+        buf[j] = R[0, k] * force[0] + R[1, k] * force[1] + R[2, k] * force[2]
+        j += 1
+    for k in range(3):
+        buf[j] = action[k]
+        j += 1
+    if e[E_OBS_WIND] != 0.0:
+        for k in range(3):
+            buf[j] = air[k]
+            j += 1
+    noisy = e[E_NOISE] != 0.0
+    for k in range(d):
+        v = buf[k]
+        if noisy:
+            v += noise_std[k] * noise[k]
+        if not math.isfinite(v):
+            v = 0.0
+        obs_out[k] = min(max(v, -obs_high[k]), obs_high[k])
+
+    # ---- termination
+    z = y[S_POS + 2]
+    crashed = armed and z < e[E_FLOOR]
+    rec_out[R_ARMED] = 1.0 if (armed or z >= e[E_FLOOR]) else 0.0
+    oob = not (dist <= e[E_MAX_DISTANCE])
+    terminated = crashed or oob or (not finite)
+    rec_out[R_CRASHED] = 1.0 if crashed else 0.0
+    rec_out[R_OUT_OF_BOUNDS] = 1.0 if oob else 0.0
+    rec_out[R_NONFINITE] = 0.0 if finite else 1.0
+    rec_out[R_TERMINATED] = 1.0 if terminated else 0.0
+
+    # ---- reward
+    da = 0.0
+    for k in range(3):
+        dk = action[k] - prev_action[k]
+        da += dk * dk
+    r_rms = -rms if math.isfinite(rms) else -e[E_MAX_DISTANCE]
+    r_rate = -e[E_W_RATE] * da
+    r_tilt = -e[E_W_TILT] * tilt if math.isfinite(tilt) else -e[E_W_TILT] * math.pi
+    r_term = -(e[E_TERM_CONST] + e[E_TERM_PER_STEP] * remaining) if terminated else 0.0
+    rec_out[R_REW_RMS] = r_rms
+    rec_out[R_REW_RATE] = r_rate
+    rec_out[R_REW_TILT] = r_tilt
+    rec_out[R_REW_TERM] = r_term
+    rec_out[R_REWARD] = r_rms + r_rate + r_tilt + r_term
+
+
+@njit(cache=True)
+def observe(state, prev_state, t, p, c, wind, gusts, n, target, action, prev_action, cmd, noise, noise_std,
+            obs_high, e, armed, remaining):
+    obs = np.empty(obs_high.shape[0], dtype=np.float32)
+    rec = np.empty(N_REC)
+    nodes = np.empty((n, 3))
+    observe_one(state, prev_state, t, p, c, wind, gusts, n, target, action, prev_action, cmd, noise, noise_std,
+                obs_high, e, armed, remaining, obs, rec, nodes)
+    return obs, rec, nodes
+
+
+@njit(cache=True, parallel=True)
+def observe_batch(states, prev_states, times, p, c, winds, gusts, n, targets, actions, prev_actions, cmds, noise,
+                  noise_row, noise_std, obs_high, e, armed, remaining):
+    """``observe`` for N envs. Rows of ``states`` that are not finite are replaced (in place) by
+    ``prev_states``. ``noise`` is (N, steps + 1, d) (or (N, 1, d) when noise is off), ``noise_row``
+    (N,) picks each env's row."""
+    n_env = states.shape[0]
+    d = obs_high.shape[0]
+    obs = np.empty((n_env, d), dtype=np.float32)
+    rec = np.empty((n_env, N_REC))
+    nodes = np.empty((n_env, n, 3))
+    for i in prange(n_env):
+        observe_one(states[i], prev_states[i], times[i], p, c, winds[i], gusts[i], n, targets[i], actions[i],
+                    prev_actions[i], cmds[i], noise[i, noise_row[i]], noise_std, obs_high, e, armed[i],
+                    remaining[i], obs[i], rec[i], nodes[i])
+        if rec[i, R_NONFINITE] != 0.0:
+            states[i] = prev_states[i]
+    return obs, rec, nodes
+
+
+@njit(cache=True, parallel=True)
+def baseline_actions_batch(states, targets, c, e):
+    """The paper's controller as actions: its direct-map inverse (direct mode) or zeros (residual)."""
+    n_env = states.shape[0]
+    out = np.zeros((n_env, 3))
+    if e[E_MODE] == MODE_RESIDUAL:
+        return out
+    for i in prange(n_env):
+        out[i] = direct_action(sim.baseline_command(states[i], targets[i], c), c)
+    return out
+
+
+@njit(cache=True)
+def baseline_action(state, target, c, e):
+    if e[E_MODE] == MODE_RESIDUAL:
+        return np.zeros(3)
+    return direct_action(sim.baseline_command(state, target, c), c)
+
+
+@njit(cache=True, parallel=True)
+def baseline_actions_from_obs(obs, targets, c, e, att_matrix):
+    """Approximate baseline from observations (float32, possibly noisy): r = e + r_d, v, v_3."""
+    n_env = obs.shape[0]
+    out = np.zeros((n_env, 3))
+    if e[E_MODE] == MODE_RESIDUAL:
+        return out
+    for i in prange(n_env):
+        pos = np.empty(3)
+        vel = np.empty(3)
+        for k in range(3):
+            pos[k] = np.float64(obs[i, k]) + targets[i, k]
+            vel[k] = np.float64(obs[i, 3 + k])
+        if att_matrix:
+            v3 = np.float64(obs[i, 14])  # R[2, 2]: third column's Z
+        else:
+            w, x, y = np.float64(obs[i, 6]), np.float64(obs[i, 7]), np.float64(obs[i, 8])
+            v3 = 1.0 - 2.0 * (x * x + y * y)
+        from_state = np.zeros(13)
+        from_state[S_POS:S_POS + 3] = pos
+        from_state[S_VEL:S_VEL + 3] = vel
+        # a quaternion with the same v_3: rotation about X_B by acos(v_3)
+        ang = math.acos(min(max(v3, -1.0), 1.0))
+        from_state[S_QUAT] = math.cos(0.5 * ang)
+        from_state[S_QUAT + 1] = math.sin(0.5 * ang)
+        out[i] = direct_action(sim.baseline_command(from_state, targets[i], c), c)
+    return out

@@ -1,0 +1,374 @@
+"""The single-environment Gymnasium env: a tethered octocopter hovering in wind."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .. import sim
+from . import _kernels as K
+from ._settings import DEFAULTS, SENSOR_NOISE_DEFAULTS, Episode, Settings, build_settings, sample_episode
+from .wind import make_wind
+
+__all__ = ["TetheredHoverEnv", "DEFAULTS", "SENSOR_NOISE_DEFAULTS"]
+
+_PHYSICS_ERRORS = (ArithmeticError,)
+_RESET_OPTIONS = ("wind", "turbulence", "start")
+
+
+def settings_for_options(s: Settings, options: dict | None) -> tuple[Settings, dict]:
+    """A shallow copy of ``s`` with the per-reset ``options`` applied (``wind``, ``turbulence``, ``start``)."""
+    if not options:
+        return s, {}
+    unknown = set(options) - set(_RESET_OPTIONS) - {"reset_mask"}
+    if unknown:
+        raise ValueError(f"TetheredHover.reset: unknown option(s) {sorted(unknown)}; known: {list(_RESET_OPTIONS)}")
+    if not (set(options) & set(_RESET_OPTIONS)):
+        return s, {}
+    import copy
+
+    s2 = copy.copy(s)
+    if "wind" in options or "turbulence" in options:
+        s2.wind_spec = make_wind(options.get("wind", s.kwargs["wind"]), options.get("turbulence", s.kwargs["turbulence"]))
+    if "start" in options:
+        if options["start"] not in ("near_target", "takeoff"):
+            raise ValueError(f"TetheredHover.reset: option 'start' must be 'near_target' or 'takeoff', got {options['start']!r}")
+        s2.start = options["start"]
+    return s2, options
+
+
+class TetheredHoverEnv(gym.Env):
+    r"""A tethered octocopter hovering in wind (Castro et al.'s tethered MAV), as a Gymnasium env.
+
+    ## Description
+    An octocopter (Table 1 of the paper: 2.132 kg) is tied to a ground anchor at the origin by a
+    10 m elastic tether of lumped masses (Table 2; 9 nodes by default) and must hold the target
+    position ``r_d = [0, 0, 10]`` m while a wind blows. The wind (one random sinusoid per episode
+    by default, or the paper's cases, optionally with Dryden turbulence) acts on the frame and on
+    every tether element. The agent commands the world-frame *thrust vector* ``f v`` (eq 18),
+    held over a control step of ``ctrl_dt`` = 0.02 s; inside it the simulator runs an attitude
+    loop that turns the body toward ``v`` and integrates the coupled vehicle + tether dynamics at
+    ``sim.sim_dt`` = 0.002 s. With ``tethered=False`` (``FreeHover-v0``) the vehicle flies free.
+
+    The paper's controller (eqs 18-25) is available as :class:`tmav_gym.envs.BaselinePolicy`
+    and as the base of ``action_mode="residual"``.
+
+    ## Action Space
+    ``Box(-1, 1, (3,), float32)``, a normalised world-frame thrust-vector command. Out-of-range
+    values are clipped to [-1, 1] (the clipped action is ``info["action"]``); an action
+    containing NaN raises ``ValueError``. Float64 actions are used as float64 (no rounding).
+
+    * ``action_mode="direct"`` (default): the action is the whole command,
+
+      ``f = f_min + (a[2] + 1) / 2 (f_max - f_min)``,
+      ``h = a[0:2] / max(1, |a[0:2]|)``,
+      ``T = f (sin(phi_max) h[0], sin(phi_max) h[1], sqrt(1 - sin^2(phi_max) |h|^2))``,
+
+      a bijection from (unit disc) x [-1, 1] onto the set the paper's limits allow
+      (``f_min <= |T| <= f_max`` = 2..40 N, tilt <= ``phi_max`` = 30 deg): ``h`` is the paper's
+      ``v_12 / sin(phi_max)`` (eq 23). ``a = 0`` is 21 N straight up (hover needs 20.9 N plus the
+      tether's pull). :meth:`thrust_to_action` inverts the map, :meth:`action_to_thrust` applies it.
+    * ``action_mode="residual"``: ``T = T_paper(state) + residual_scale * a`` (N, per axis;
+      ``residual_scale`` = 5 N by default), ``T_paper`` the paper's controller on the true state.
+      ``a = 0`` is exactly the paper's controller.
+
+    In both modes the final command is saturated with the paper's limits (f_min, f_max, phi_max;
+    ``sim.advance``), so no policy gets more actuator than the baseline. ``info["thrust_vector"]``
+    is the saturated command.
+
+    ## Observation Space
+    ``Box(-high, high, (24,), float32)`` by default (SI units, world frame ``S_R`` unless marked
+    ``_B`` for the body frame). Values are clipped to the bounds; non-finite values read 0.
+
+    | Num   | Observation                                                   | Bound (abs) | Unit  |
+    | ----- | ------------------------------------------------------------- | ----------- | ----- |
+    | 0-2   | position error ``r - r_d`` (x, y, z)                          | 2 max_distance (40) | m |
+    | 3-5   | velocity ``r_dot`` (x, y, z)                                  | 50          | m/s   |
+    | 6-8   | body X_B axis in the world (1st column of R, body -> world)   | 1           | -     |
+    | 9-11  | body Y_B axis in the world (2nd column of R)                  | 1           | -     |
+    | 12-14 | body Z_B axis in the world (3rd column of R; 14 is ``v_3``)   | 1           | -     |
+    | 15-17 | angular velocity ``omega`` in S_B (gyro)                      | 50          | rad/s |
+    | 18-20 | tether force on the vehicle in S_B (load cell; 0 when free)   | 1000        | N     |
+    | 21-23 | previous action (the clipped action just applied; 0 at reset) | 1           | -     |
+    | 24-26 | wind velocity at the vehicle, world (only ``observe_wind``)   | 50          | m/s   |
+
+    With ``attitude_obs="quaternion"`` entries 6-14 are replaced by the attitude quaternion
+    (w, x, y, z), sign chosen so that w >= 0, and every later index moves down by 5 (19 entries,
+    22 with wind). ``sensor_noise`` adds Gaussian noise (from ``np_random``, drawn for the whole
+    episode at reset) to every entry but the previous action. ``env.obs_names`` lists the entries.
+
+    ## Rewards
+    Aligned with the paper's error measure (eq 26, ``E = sqrt((e_x^2 + e_y^2 + e_z^2) / 3)``,
+    ``e = r - r_d``), per step::
+
+        reward = reward_rms + reward_action_rate + reward_tilt + reward_termination
+        reward_rms         = -E                                   (m)
+        reward_action_rate = -action_rate_weight * |a_t - a_{t-1}|^2   (weight 0.1)
+        reward_tilt        = -tilt_weight * tilt                   (rad, body Z from vertical; weight 0.1)
+        reward_termination = -(remaining steps) * (max_distance / sqrt(3) + 12 action_rate_weight
+                              + pi tilt_weight)   on termination only (``termination_penalty="auto"``)
+
+    The automatic termination penalty is the most the remaining steps could have cost inside the
+    region, so ending an episode early is never better than flying on. A number fixes it instead.
+    The terms are in ``info`` (``reward_rms``, ``reward_action_rate``, ``reward_tilt``,
+    ``reward_termination``).
+
+    ## Starting State
+    ``start="near_target"`` (default): the vehicle at ``r_d + U(-1, 1)^3 * start_position_noise``
+    (0.5 m per axis) with velocity ``U(-1, 1)^3 * start_velocity_noise`` (0.5 m/s), level and at
+    rest in rotation; a start beyond the tether's reach (``|r| > L``) is pulled radially onto
+    ``|r| = L``. The tether hangs in its static equilibrium for that start (interior nodes at
+    rest). Zero noise is allowed. ``start="takeoff"``: the paper's start, on the ground at the
+    anchor, the tether coiled on the ground (no draws).
+
+    ## Episode End
+    ### Termination
+    * crash: the vehicle is below ``floor_height`` (0.5 m) after having been above it
+      (so a take-off is not a crash) - ``info["crashed"]``;
+    * leaving the region ``|r - r_d| > max_distance`` (20 m) - ``info["out_of_bounds"]``;
+    * a non-finite simulator state (or an arithmetic error inside the kernels): the state is
+      rolled back to the last finite one and the episode ends - ``info["nonfinite"]``.
+      ``step`` never raises for physics reasons.
+    ### Truncation
+    After ``episode_seconds`` (10 s = 500 steps at 0.02 s). ``info["episode_rms_error"]`` at the
+    end: ``sqrt(mean over the episode's steps of |e|^2 / 3)`` (the states after each step).
+
+    ## Info
+    ``time`` (s, after the step), ``position`` (3,), ``velocity`` (3,), ``quaternion`` (4,, w x y
+    z), ``angular_velocity`` (3,), ``target`` (3,), ``position_error`` (3,), ``rms_error`` (eq
+    26 now), ``tilt`` (rad), ``tether_tension`` (N at the vehicle), ``anchor_tension`` (N),
+    ``tether_force`` (3,, N world), ``tether_nodes`` ((n, 3) m, anchor first; ``None`` in free
+    flight), ``wind`` (3,, m/s at the vehicle), ``thrust_vector`` (3,, N, the saturated command;
+    zeros at reset), ``crashed`` / ``out_of_bounds`` / ``nonfinite``; after a step also ``action``
+    and the reward terms; at the end ``episode_rms_error``. These are the keys
+    ``tmav_gym.replay.EpisodeBuffer`` reads.
+
+    ## Arguments
+    ``gymnasium.make("TetheredHover-v0", **kwargs)`` (or ``FreeHover-v0``, which sets
+    ``tethered=False``). Values from a config file's ``[env]`` table come between these defaults
+    and explicit keywords. An unknown keyword raises ``TypeError``; a bad value ``ValueError``
+    (``ConfigError`` for simulator settings), naming it.
+
+    | Parameter              | Default         | Description |
+    | ---------------------- | --------------- | ----------- |
+    | `config`               | `None`          | a `SimConfig`, a TOML path (simulator sections + optional `[env]` table of these keywords) or a dict; `None`: the paper's values |
+    | `tethered`             | config (`True`) | `False`: free flight, no tether |
+    | `n_nodes`              | config (`9`)    | tether nodes, anchor and vehicle included |
+    | `attitude`             | config (`"geometric"`) | attitude loop: `"geometric"` (rotor torques) or `"ideal"` (body follows `v` at once), or a dict of `[attitude]` settings |
+    | `integrator`           | config (`"fixed"`) | `"fixed"` or `"accurate"` (locates slack/taut switches) |
+    | `action_mode`          | `"direct"`      | `"direct"` or `"residual"` (see Action Space) |
+    | `residual_scale`       | `5.0`           | N per unit action in residual mode |
+    | `target`               | `(0, 0, 10)`    | `r_d`, m |
+    | `wind`                 | `"random"`      | `"random"` (amplitude U(0, 10) m/s, frequency U(0.2, 1) Hz, phase and direction U(0, 2 pi)), `"none"`, `"paper-3"`/`"paper-5"`/`"paper-7"`/`"paper-9"` (X axis, 0.5 Hz, phase 0), a number (paper case of that amplitude), a dict (`{"type": "random", "amplitude": (0, 5), "mean_speed": (0, 3)}`) or a spec object from `tmav_gym.envs.wind` |
+    | `turbulence`           | `None`          | Dryden turbulence on top: `"light"`/`"moderate"`/`"severe"`, W20 in m/s, a dict of `DrydenWind` fields |
+    | `ctrl_dt`              | `0.02`          | s, control step (a multiple of `sim.sim_dt` = 0.002 s) |
+    | `episode_seconds`      | `10.0`          | s, time limit (truncation) |
+    | `start`                | `"near_target"` | or `"takeoff"` (the paper's start on the ground) |
+    | `start_position_noise` | `0.5`           | m, half-width of the uniform start offset per axis (number or 3 numbers) |
+    | `start_velocity_noise` | `0.5`           | m/s, same for the start velocity |
+    | `attitude_obs`         | `"matrix"`      | `"matrix"` (rotation-matrix columns) or `"quaternion"` |
+    | `observe_wind`         | `False`         | append the wind velocity at the vehicle (an anemometer) |
+    | `sensor_noise`         | `None`          | `True` (defaults: `SENSOR_NOISE_DEFAULTS`), a factor on them, or a dict of per-sensor std (`position`, `velocity`, `attitude`, `angular_velocity`, `tether_force`, `wind`; others 0) |
+    | `floor_height`         | `0.5`           | m, crash height |
+    | `max_distance`         | `20.0`          | m, radius of the region around `r_d` |
+    | `action_rate_weight`   | `0.1`           | weight of `reward_action_rate` |
+    | `tilt_weight`          | `0.1`           | 1/rad, weight of `reward_tilt` |
+    | `termination_penalty`  | `"auto"`        | `"auto"` (see Rewards) or a fixed non-negative number |
+    | `render_mode`          | `None`          | no rendering; use `tmav_gym.replay` on the infos |
+
+    ``reset(seed=..., options=...)`` accepts the options ``wind``, ``turbulence`` and ``start``
+    (same values as the keywords) for that episode only.
+
+    Randomness comes only from ``self.np_random``; the same seed gives the same episode bit for
+    bit. The env pickles (state included).
+    """
+
+    metadata = {"render_modes": [], "render_fps": 50}
+
+    DEFAULTS = DEFAULTS
+
+    def __init__(self, config: Any = None, render_mode: str | None = None, **kwargs: Any):
+        if render_mode is not None:
+            raise ValueError(f"TetheredHover: keyword 'render_mode' must be None (no rendering), got {render_mode!r}")
+        self.render_mode = None
+        self._s = build_settings(config, **kwargs)
+        s = self._s
+        self.metadata = {"render_modes": [], "render_fps": int(round(1.0 / s.ctrl_dt))}
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        high32 = s.obs_high.astype(np.float32)
+        self.observation_space = spaces.Box(-high32, high32, dtype=np.float32)
+        self._zeros3 = np.zeros(3)
+        self._state: np.ndarray | None = None
+        self._episode: Episode | None = None
+        self._step = 0
+        self._prev_action = np.zeros(3)
+        self._armed = False
+        self._err2_sum = 0.0
+
+    # ---- public helpers ------------------------------------------------------------------
+
+    @property
+    def settings(self) -> Settings:
+        """The resolved settings (config, arrays, layout)."""
+        return self._s
+
+    @property
+    def config(self):
+        """The ``SimConfig`` in use."""
+        return self._s.cfg
+
+    @property
+    def obs_names(self) -> list[str]:
+        return list(self._s.obs_names)
+
+    @property
+    def state(self) -> np.ndarray:
+        """The true simulator state (float64, layout in ``tmav_gym.physics.params``); a copy."""
+        if self._state is None:
+            raise gym.error.ResetNeeded("TetheredHover: call reset() first")
+        return self._state.copy()
+
+    @property
+    def target(self) -> np.ndarray:
+        return self._s.target.copy()
+
+    @property
+    def time(self) -> float:
+        return self._step * self._s.ctrl_dt
+
+    @property
+    def ctrl_dt(self) -> float:
+        return self._s.ctrl_dt
+
+    @property
+    def max_steps(self) -> int:
+        return self._s.n_steps
+
+    @property
+    def wind_vector(self) -> np.ndarray:
+        """This episode's wind vector (``W_*`` layout)."""
+        return self._episode.wind.copy() if self._episode is not None else np.zeros(0)
+
+    def action_to_thrust(self, action) -> np.ndarray:
+        """The thrust-vector command (N, world, before saturation) an action gives now."""
+        a = np.asarray(action, dtype=np.float64).reshape(3)
+        state = self._state if self._state is not None else sim.initial_state(self._s.target, params=self._s.p, n_nodes=self._s.n)
+        return K.prepare(a, state, self._s.target, self._s.c, self._s.e)[1]
+
+    def thrust_to_action(self, thrust_vector) -> np.ndarray:
+        """The direct-mode action (float64) that commands ``thrust_vector`` after saturation."""
+        return K.direct_action(np.asarray(thrust_vector, dtype=np.float64).reshape(3), self._s.c)
+
+    def baseline_action(self) -> np.ndarray:
+        """The paper's controller on the true state, as this env's action (float64): the inverse
+        direct map of its thrust vector (direct mode) or zeros (residual mode)."""
+        if self._state is None:
+            raise gym.error.ResetNeeded("TetheredHover: call reset() first")
+        return K.baseline_action(self._state, self._s.target, self._s.c, self._s.e)
+
+    # ---- Gymnasium API --------------------------------------------------------------------
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        s, _ = settings_for_options(self._s, options)
+        ep = sample_episode(self.np_random, s)
+        self._episode = ep
+        self._state = ep.state
+        self._step = 0
+        self._prev_action = np.zeros(3)
+        self._armed = ep.armed
+        self._err2_sum = 0.0
+        obs, rec, nodes = K.observe(ep.state, ep.state, 0.0, s.p, s.c, ep.wind, ep.gusts, s.n, s.target,
+                                    self._zeros3, self._zeros3, self._zeros3, ep.noise[0], s.noise_std,
+                                    s.obs_high, s.e, ep.armed, s.n_steps)
+        rec[K.R_THRUST:K.R_THRUST + 3] = 0.0
+        return obs, self._info(rec, nodes, 0.0)
+
+    def step(self, action):
+        if self._state is None:
+            raise gym.error.ResetNeeded("TetheredHover: call reset() before step()")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (3,):
+            if a.size != 3:
+                raise ValueError(f"TetheredHover: action must have 3 entries, got shape {a.shape}")
+            a = a.reshape(3)
+        if np.isnan(a).any():
+            raise ValueError(f"TetheredHover: action contains NaN: {action!r}")
+        s = self._s
+        ep = self._episode
+        prev = self._state
+        k = self._step
+        a_clip, cmd = K.prepare(a, prev, s.target, s.c, s.e)
+        try:
+            new = sim.advance(prev, cmd, k * s.ctrl_dt, s.h, s.n_substeps, s.p, s.c, ep.wind, ep.gusts, s.n,
+                              s.integrator, s.min_substep)
+        except _PHYSICS_ERRORS:
+            new = np.full_like(prev, np.nan)
+        k1 = k + 1
+        t1 = k1 * s.ctrl_dt
+        noise = ep.noise[k1] if s.noise_on and k1 < ep.noise.shape[0] else ep.noise[0]
+        remaining = max(s.n_steps - k1, 0)
+        try:
+            obs, rec, nodes = K.observe(new, prev, t1, s.p, s.c, ep.wind, ep.gusts, s.n, s.target, a_clip,
+                                        self._prev_action, cmd, noise, s.noise_std, s.obs_high, s.e, self._armed,
+                                        remaining)
+        except _PHYSICS_ERRORS:
+            new = np.full_like(prev, np.nan)
+            obs, rec, nodes = K.observe(new, prev, t1, s.p, s.c, ep.wind, ep.gusts, s.n, s.target, a_clip,
+                                        self._prev_action, cmd, noise, s.noise_std, s.obs_high, s.e, self._armed,
+                                        remaining)
+        if rec[K.R_NONFINITE] != 0.0:
+            new = prev
+        self._state = new
+        self._prev_action = a_clip
+        self._step = k1
+        self._armed = rec[K.R_ARMED] != 0.0
+        self._err2_sum += rec[K.R_ERR2]
+        terminated = rec[K.R_TERMINATED] != 0.0
+        truncated = k1 >= s.n_steps
+        info = self._info(rec, nodes, t1)
+        info["action"] = a_clip
+        info["reward_rms"] = float(rec[K.R_REW_RMS])
+        info["reward_action_rate"] = float(rec[K.R_REW_RATE])
+        info["reward_tilt"] = float(rec[K.R_REW_TILT])
+        info["reward_termination"] = float(rec[K.R_REW_TERM])
+        if terminated or truncated:
+            info["episode_rms_error"] = math.sqrt(self._err2_sum / k1)
+        return obs, float(rec[K.R_REWARD]), bool(terminated), bool(truncated), info
+
+    def _info(self, rec: np.ndarray, nodes: np.ndarray, t: float) -> dict[str, Any]:
+        return {
+            "time": t,
+            "position": rec[K.R_POS:K.R_POS + 3],
+            "velocity": rec[K.R_VEL:K.R_VEL + 3],
+            "quaternion": rec[K.R_QUAT:K.R_QUAT + 4],
+            "angular_velocity": rec[K.R_OMEGA:K.R_OMEGA + 3],
+            "target": self._s.target.copy(),
+            "position_error": rec[K.R_ERR:K.R_ERR + 3],
+            "rms_error": float(rec[K.R_RMS]),
+            "tilt": float(rec[K.R_TILT]),
+            "tether_tension": float(rec[K.R_TENSION]),
+            "anchor_tension": float(rec[K.R_ANCHOR]),
+            "tether_force": rec[K.R_FORCE:K.R_FORCE + 3],
+            "tether_nodes": nodes if self._s.cfg.tethered else None,
+            "wind": rec[K.R_WIND:K.R_WIND + 3],
+            "thrust_vector": rec[K.R_THRUST:K.R_THRUST + 3],
+            "crashed": rec[K.R_CRASHED] != 0.0,
+            "out_of_bounds": rec[K.R_OUT_OF_BOUNDS] != 0.0,
+            "nonfinite": rec[K.R_NONFINITE] != 0.0,
+        }
+
+    def render(self):
+        return None
+
+    def close(self):
+        pass
+
+    def __repr__(self) -> str:
+        s = self._s
+        return (f"<TetheredHoverEnv tethered={s.cfg.tethered} n_nodes={s.n} action_mode={s.action_mode!r} "
+                f"wind={s.wind_spec!r}>")

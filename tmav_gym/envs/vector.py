@@ -1,0 +1,381 @@
+"""Batched hover envs: N environments as arrays, advanced by one ``sim.advance_batch`` call.
+
+:class:`HoverBatch` is the engine (no Gymnasium or SB3 API): per-env arrays, per-env
+``np.random.Generator`` seeded like a single env, and the three compiled calls of a step
+(``prepare_batch`` -> ``sim.advance_batch`` -> ``observe_batch``), with no Python loop over envs in a
+step. Resets (sampling wind, start and noise) loop in Python over the envs being reset; they are
+rare (once per episode per env).
+
+:class:`TetheredHoverVectorEnv` is the Gymnasium ``VectorEnv`` (the ids' ``vector_entry_point``,
+``AutoresetMode.NEXT_STEP``); ``tmav_gym.envs.sb3_vec.TetheredHoverSB3VecEnv`` is the
+stable-baselines3 ``VecEnv`` on the same engine.
+
+Seeding: ``reset(seed=s)`` seeds env ``i`` with ``s + i``, exactly as a single
+:class:`TetheredHoverEnv` reset with seed ``s + i`` (same generator, same draws in the same
+order), so env ``i`` of the batch follows the single env's trajectory; later autoresets continue
+each env's own generator, as repeated ``reset()`` calls of a single env do.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Sequence
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .. import sim
+from . import _kernels as K
+from ._settings import Settings, build_settings, sample_episode
+from .tethered_hover import settings_for_options
+
+__all__ = ["HoverBatch", "TetheredHoverVectorEnv"]
+
+_PHYSICS_ERRORS = (ArithmeticError,)
+
+
+class HoverBatch:
+    """The state of N hover envs sharing one :class:`Settings`, and their batched step."""
+
+    def __init__(self, num_envs: int, settings: Settings):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"TetheredHover: keyword 'num_envs' must be a positive integer, got {num_envs!r}")
+        s = self.s = settings
+        N = self.num_envs = int(num_envs)
+        m = sim.initial_state(s.target, params=s.p, n_nodes=s.n).shape[0]
+        self.states = np.zeros((N, m))
+        self.states[:, 6] = 1.0
+        self.steps = np.zeros(N, dtype=np.int64)
+        self.prev_actions = np.zeros((N, 3))
+        self.armed = np.zeros(N, dtype=np.bool_)
+        self.err2_sum = np.zeros(N)
+        self.ep_return = np.zeros(N)
+        self.targets = np.tile(s.target, (N, 1))
+        self.winds = np.zeros((N, s.p.shape[0] and 9))
+        self.gusts = np.zeros((N, 0, 3))
+        rows = s.n_steps + 1 if s.noise_on else 1
+        self.noise = np.zeros((N, rows, s.obs_dim), dtype=np.float32)
+        self.rngs: list[np.random.Generator | None] = [None] * N
+        self.seeds: list[int | None] = [None] * N
+        self._zeros_n3 = np.zeros((N, 3))
+        self._zero_rows = np.zeros(N, dtype=np.int64)
+        self._n_rows = rows
+
+    # ---- resets ------------------------------------------------------------------------------
+
+    def _store_gusts(self, i: int, g: np.ndarray) -> None:
+        k = self.gusts.shape[1]
+        if g.shape[0] > k:  # grow: pad the others by holding their last sample (zeros if none)
+            new = np.zeros((self.num_envs, g.shape[0], 3))
+            new[:, :k] = self.gusts
+            if k > 0:
+                new[:, k:] = self.gusts[:, k - 1:k]
+            self.gusts = new
+            k = g.shape[0]
+        m = g.shape[0]
+        self.gusts[i, :m] = g
+        self.gusts[i, m:] = g[m - 1] if m > 0 else 0.0
+
+    def reset_envs(self, idx: Sequence[int] | np.ndarray, seeds: Sequence[int | None] | None = None,
+                   options: dict | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Start new episodes in envs ``idx``; returns their (obs, rec, nodes) rows."""
+        idx = np.asarray(idx, dtype=np.int64).reshape(-1)
+        s, _ = settings_for_options(self.s, options)
+        for j, i in enumerate(idx):
+            seed = None if seeds is None else seeds[j]
+            if seed is not None or self.rngs[i] is None:
+                self.rngs[i], self.seeds[i] = seeding.np_random(seed)
+            ep = sample_episode(self.rngs[i], s)
+            self.states[i] = ep.state
+            self.winds[i] = ep.wind
+            self._store_gusts(i, ep.gusts)
+            if s.noise_on:
+                self.noise[i] = ep.noise
+            self.armed[i] = ep.armed
+        self.steps[idx] = 0
+        self.prev_actions[idx] = 0.0
+        self.err2_sum[idx] = 0.0
+        self.ep_return[idx] = 0.0
+        k = idx.shape[0]
+        st = self.states[idx]
+        zeros = np.zeros((k, 3))
+        obs, rec, nodes = K.observe_batch(st, st.copy(), np.zeros(k), s.p, s.c, self.winds[idx], self.gusts[idx], s.n,
+                                          self.targets[idx], zeros, zeros, zeros, self.noise[idx, :1],
+                                          np.zeros(k, dtype=np.int64), s.noise_std, s.obs_high, s.e, self.armed[idx],
+                                          np.full(k, s.n_steps, dtype=np.int64))
+        rec[:, K.R_THRUST:K.R_THRUST + 3] = 0.0
+        return obs, rec, nodes
+
+    # ---- the step ----------------------------------------------------------------------------
+
+    def check_actions(self, actions) -> np.ndarray:
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (self.num_envs, 3):
+            if a.size != self.num_envs * 3:
+                raise ValueError(f"TetheredHover: actions must have shape ({self.num_envs}, 3), got {a.shape}")
+            a = a.reshape(self.num_envs, 3)
+        if np.isnan(a).any():
+            bad = np.flatnonzero(np.isnan(a).any(axis=1))
+            raise ValueError(f"TetheredHover: actions contain NaN (envs {bad.tolist()})")
+        return a
+
+    def _advance_each(self, prev, cmd, times):
+        s = self.s
+        out = np.empty_like(prev)
+        for i in range(self.num_envs):
+            try:
+                out[i] = sim.advance(prev[i], cmd[i], times[i], s.h, s.n_substeps, s.p, s.c, self.winds[i],
+                                     self.gusts[i], s.n, s.integrator, s.min_substep)
+            except _PHYSICS_ERRORS:
+                out[i] = np.nan
+        return out
+
+    def step(self, actions):
+        """Advance all envs one control step. Returns (obs, rec, nodes, reward, terminated, truncated);
+        updates the per-env arrays (the caller resets finished envs)."""
+        s = self.s
+        a = self.check_actions(actions)
+        a_clip, cmd = K.prepare_batch(a, self.states, self.targets, s.c, s.e)
+        prev = self.states
+        times = self.steps * s.ctrl_dt
+        try:
+            new = sim.advance_batch(prev, cmd, times, s.h, s.n_substeps, s.p, s.c, self.winds, self.gusts, s.n,
+                                    s.integrator, s.min_substep)
+        except _PHYSICS_ERRORS:
+            new = self._advance_each(prev, cmd, times)
+        steps1 = self.steps + 1
+        rows = np.minimum(steps1, self._n_rows - 1) if s.noise_on else self._zero_rows
+        remaining = np.maximum(s.n_steps - steps1, 0)
+        args = (prev, steps1 * s.ctrl_dt, s.p, s.c, self.winds, self.gusts, s.n, self.targets, a_clip,
+                self.prev_actions, cmd, self.noise, rows, s.noise_std, s.obs_high, s.e, self.armed, remaining)
+        try:
+            obs, rec, nodes = K.observe_batch(new, *args)
+        except _PHYSICS_ERRORS:
+            obs, rec, nodes = self._observe_each(new, *args)
+        self.states = new  # rows that were not finite were rolled back by observe_batch
+        self.prev_actions = a_clip
+        self.steps = steps1
+        self.armed = rec[:, K.R_ARMED] != 0.0
+        self.err2_sum += rec[:, K.R_ERR2]
+        reward = rec[:, K.R_REWARD].copy()
+        self.ep_return += reward
+        terminated = rec[:, K.R_TERMINATED] != 0.0
+        truncated = steps1 >= s.n_steps
+        return obs, rec, nodes, reward, terminated, truncated
+
+    def _observe_each(self, new, prev, *rest):
+        """Rare path: an arithmetic error in the batched readout; find the env(s), mark them non-finite."""
+        out = []
+        for i in range(self.num_envs):
+            sl = slice(i, i + 1)
+            sub = [x[sl] if isinstance(x, np.ndarray) and x.ndim >= 1 and x.shape[0] == self.num_envs else x
+                   for x in rest]
+            try:
+                out.append(K.observe_batch(new[sl], prev[sl], *sub))
+            except _PHYSICS_ERRORS:
+                bad = np.full_like(new[sl], np.nan)
+                out.append(K.observe_batch(bad, prev[sl], *sub))
+                new[i] = bad[0]
+        return tuple(np.concatenate([o[k] for o in out]) for k in range(3))
+
+    def episode_rms(self, idx) -> np.ndarray:
+        """``sqrt(mean over steps of |e|^2 / 3)`` so far for envs ``idx``."""
+        return np.sqrt(self.err2_sum[idx] / np.maximum(self.steps[idx], 1))
+
+    def baseline_actions(self) -> np.ndarray:
+        """The paper's controller on every env's true state, as actions (float64 (N, 3))."""
+        return K.baseline_actions_batch(self.states, self.targets, self.s.c, self.s.e)
+
+
+def info_arrays(s: Settings, rec: np.ndarray, nodes: np.ndarray, times: np.ndarray) -> dict[str, Any]:
+    """The single env's info keys as (N, ...) arrays (views of ``rec``)."""
+    info: dict[str, Any] = {
+        "time": times,
+        "position": rec[:, K.R_POS:K.R_POS + 3],
+        "velocity": rec[:, K.R_VEL:K.R_VEL + 3],
+        "quaternion": rec[:, K.R_QUAT:K.R_QUAT + 4],
+        "angular_velocity": rec[:, K.R_OMEGA:K.R_OMEGA + 3],
+        "position_error": rec[:, K.R_ERR:K.R_ERR + 3],
+        "rms_error": rec[:, K.R_RMS],
+        "tilt": rec[:, K.R_TILT],
+        "tether_tension": rec[:, K.R_TENSION],
+        "anchor_tension": rec[:, K.R_ANCHOR],
+        "tether_force": rec[:, K.R_FORCE:K.R_FORCE + 3],
+        "wind": rec[:, K.R_WIND:K.R_WIND + 3],
+        "thrust_vector": rec[:, K.R_THRUST:K.R_THRUST + 3],
+        "crashed": rec[:, K.R_CRASHED] != 0.0,
+        "out_of_bounds": rec[:, K.R_OUT_OF_BOUNDS] != 0.0,
+        "nonfinite": rec[:, K.R_NONFINITE] != 0.0,
+        "reward_rms": rec[:, K.R_REW_RMS],
+        "reward_action_rate": rec[:, K.R_REW_RATE],
+        "reward_tilt": rec[:, K.R_REW_TILT],
+        "reward_termination": rec[:, K.R_REW_TERM],
+    }
+    if s.cfg.tethered:
+        info["tether_nodes"] = nodes
+    return info
+
+
+class TetheredHoverVectorEnv(VectorEnv):
+    """``num_envs`` :class:`~tmav_gym.envs.TetheredHoverEnv` s in one batch (Gymnasium ``VectorEnv``).
+
+    ``gymnasium.make_vec("TetheredHover-v0", num_envs=N, vectorization_mode="vector_entrypoint",
+    **kwargs)`` or ``TetheredHoverVectorEnv(num_envs=N, **kwargs)``; the keywords are the single
+    env's. Observations (N, d) float32, actions (N, 3), rewards (N,) float64.
+
+    Autoreset: ``AutoresetMode.NEXT_STEP`` (Gymnasium 1.x default). The step on which env ``i``
+    terminates or truncates returns its final observation; the next ``step`` ignores its action,
+    resets it and returns the first observation of the new episode with reward 0 and
+    terminated = truncated = False.
+
+    ``info``: the single env's keys as (N, ...) arrays, each with a boolean ``"_key"`` mask
+    (Gymnasium's convention); ``tether_nodes`` is (N, n, 3) (absent in free flight);
+    ``episode_rms_error`` (and ``episode_return``, ``episode_length``) only for envs that finish
+    on that step (their mask). ``reset(seed=s)`` seeds env i with s + i (a list gives one seed per
+    env); ``options={"reset_mask": mask}`` resets only some envs, other options are the single
+    env's reset options.
+
+    The true states are ``env.states`` (N, m); the paper's controller on them is
+    ``env.baseline_actions()``.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, num_envs: int = 8, config: Any = None, render_mode: str | None = None, **kwargs: Any):
+        if render_mode is not None:
+            raise ValueError(f"TetheredHover: keyword 'render_mode' must be None (no rendering), got {render_mode!r}")
+        self._s = build_settings(config, **kwargs)
+        self._batch = HoverBatch(num_envs, self._s)
+        self.num_envs = self._batch.num_envs
+        self.render_mode = None
+        self.metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": [],
+                         "render_fps": int(round(1.0 / self._s.ctrl_dt))}
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        high32 = self._s.obs_high.astype(np.float32)
+        self.single_observation_space = spaces.Box(-high32, high32, dtype=np.float32)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
+        self._obs = np.zeros((self.num_envs, self._s.obs_dim), dtype=np.float32)
+        self._has_reset = False
+
+    # ---- accessors -----------------------------------------------------------------------------
+
+    @property
+    def settings(self) -> Settings:
+        return self._s
+
+    @property
+    def states(self) -> np.ndarray:
+        """True simulator states (N, m), float64 (the live array; do not modify)."""
+        return self._batch.states
+
+    @property
+    def targets(self) -> np.ndarray:
+        return self._batch.targets
+
+    @property
+    def obs_names(self) -> list[str]:
+        return list(self._s.obs_names)
+
+    def baseline_actions(self) -> np.ndarray:
+        return self._batch.baseline_actions()
+
+    def thrust_to_action(self, thrust_vectors) -> np.ndarray:
+        t = np.asarray(thrust_vectors, dtype=np.float64).reshape(-1, 3)
+        return np.stack([K.direct_action(row, self._s.c) for row in t])
+
+    # ---- Gymnasium API -------------------------------------------------------------------------
+
+    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None):
+        N = self.num_envs
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            idx = np.arange(N)
+        else:
+            mask = np.asarray(mask, dtype=np.bool_)
+            if mask.shape != (N,):
+                raise ValueError(f"TetheredHover: options['reset_mask'] must have shape ({N},), got {mask.shape}")
+            idx = np.flatnonzero(mask)
+        if seed is None:
+            seeds = None
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + int(i) for i in idx]
+        else:
+            seed = list(seed)
+            if len(seed) != N:
+                raise ValueError(f"TetheredHover: reset seed list must have {N} entries, got {len(seed)}")
+            seeds = [seed[i] for i in idx]
+        obs, rec, nodes = self._batch.reset_envs(idx, seeds, options)
+        self._obs[idx] = obs
+        self._autoreset[idx] = False
+        self._has_reset = True
+        out_obs = self._obs.copy()
+        full_rec = np.zeros((N, K.N_REC))
+        full_rec[idx] = rec
+        full_nodes = np.zeros((N, self._s.n, 3))
+        full_nodes[idx] = nodes
+        info = info_arrays(self._s, full_rec, full_nodes, np.zeros(N))
+        for key in ("reward_rms", "reward_action_rate", "reward_tilt", "reward_termination"):
+            del info[key]
+        m = np.zeros(N, dtype=np.bool_)
+        m[idx] = True
+        for key in list(info):
+            info["_" + key] = m
+        return out_obs, info
+
+    def step(self, actions):
+        if not self._has_reset:
+            raise gym.error.ResetNeeded("TetheredHoverVectorEnv: call reset() before step()")
+        b = self._batch
+        obs, rec, nodes, reward, terminated, truncated = b.step(actions)
+        times = b.steps * self._s.ctrl_dt
+        done = terminated | truncated
+        ones = np.ones(self.num_envs, dtype=np.bool_)
+        extra: dict[str, Any] = {}
+        if done.any():
+            d = np.flatnonzero(done)
+            ep_rms = np.zeros(self.num_envs)
+            ep_rms[d] = b.episode_rms(d)
+            ep_ret = np.zeros(self.num_envs)
+            ep_ret[d] = b.ep_return[d]
+            ep_len = np.zeros(self.num_envs, dtype=np.int64)
+            ep_len[d] = b.steps[d]
+            extra = {"episode_rms_error": ep_rms, "_episode_rms_error": done.copy(),
+                     "episode_return": ep_ret, "_episode_return": done.copy(),
+                     "episode_length": ep_len, "_episode_length": done.copy()}
+        if self._autoreset.any():
+            r = np.flatnonzero(self._autoreset)
+            o_r, rec_r, nodes_r = b.reset_envs(r)
+            obs[r] = o_r
+            rec[r] = rec_r
+            rec[r, K.R_REW_RMS:K.R_REW_TERM + 1] = 0.0
+            nodes[r] = nodes_r
+            reward[r] = 0.0
+            terminated[r] = False
+            truncated[r] = False
+            times[r] = 0.0
+            if extra:
+                for key in ("_episode_rms_error", "_episode_return", "_episode_length"):
+                    extra[key][r] = False
+        self._autoreset = terminated | truncated
+        self._obs = obs
+        info = info_arrays(self._s, rec, nodes, times)
+        for key in list(info):
+            info["_" + key] = ones
+        info.update(extra)
+        return obs.copy(), reward, terminated, truncated, info
+
+    def render(self):
+        return None
+
+    def close_extras(self, **kwargs: Any) -> None:
+        pass
+
+    def __repr__(self) -> str:
+        return f"<TetheredHoverVectorEnv num_envs={self.num_envs} tethered={self._s.cfg.tethered} n_nodes={self._s.n}>"

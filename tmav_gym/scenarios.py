@@ -1,0 +1,521 @@
+"""The paper's Section 4 runs: hover at [0, 0, 10] m in a sinusoidal X wind, free versus tethered
+(Fig. 4), and the tether's shape under constant winds (Fig. 5).
+
+Set-up (Section 4): the vehicle starts at r = [0, 0, 0] (on the ground at the anchor, the tether
+coiled on the ground), is commanded to r_d = [0, 0, 10] m and flies for 10 s at T = 2 ms, the
+paper's controller (eqs 18-25) updated every physics step. The wind blows along X_R,
+u(t) = A sin(2 pi 0.5 t) with A = 3, 5, 7, 9 m/s.
+
+Error measure: eq 26 per sample, E(t) = sqrt((e_x^2 + e_y^2 + e_z^2) / 3), e = r - r_d, and its RMS
+over samples:
+
+* ``rms_total``: over every sample of the run (t = 0 .. 10 s, the 10 m climb included; this is
+  dominated by the climb and barely tells free from tethered flight);
+* ``rms_hover``: over the hover window ``HOVER_WINDOW`` = t in [5, 10] s. Why 5 s: the climb is a
+  10 m step taken at the thrust limit; in every case the vehicle reaches the target height at
+  about 2.5 s, free flight overshoots by up to 1.2 m (9 m/s) at about 3 s, and by 5 s every case is
+  within 2 % of the step (0.2 m) of where it ends the run and the free vehicle within a few cm of
+  its hover. The tethered vehicle then hangs about 0.2-0.4 m low (the tether's weight on a PD
+  controller with no integral action) and creeps up over about 20 s as the loosely hanging
+  tether's jostling damps out; that is the tethered hover itself, not the climb, so it belongs in
+  the window. The same window is used for every case (``climb_settling_time`` is computed and
+  reported so that the choice can be checked).
+
+``reproduce`` runs the 8 cases, the Fig. 5 runs, checks the paper's three claims and writes the
+figures (PNG, matplotlib Agg).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from . import sim
+from .config import SimConfig, load_config
+from .physics import params as P
+
+TARGET = (0.0, 0.0, 10.0)  # m, r_d (Section 4)
+START = (0.0, 0.0, 0.0)  # m, r(0) (Section 4)
+DURATION = 10.0  # s (Section 4)
+WIND_FREQUENCY = 0.5  # Hz (Section 4)
+AMPLITUDES = (3.0, 5.0, 7.0, 9.0)  # m/s (Section 4)
+CONFIGS = ("free", "tethered")
+HOVER_WINDOW = (5.0, 10.0)  # s, see the module docstring
+FIG5_WIND_SPEEDS = (0.0, 3.0, 5.0, 7.0, 9.0)  # m/s, constant X wind (Fig. 5)
+FIG5_NODES = 9  # Fig. 5: "geometry of the tether for 9 nodes"
+FIG5_SETTLE = 30.0  # s of flight in the constant wind before the tether shape is taken
+SETTLE_BAND = 0.02  # fraction of the 10 m climb used for ``climb_settling_time``
+
+
+def error_rms(error: np.ndarray) -> np.ndarray:
+    """Eq 26 per sample: sqrt((e_x^2 + e_y^2 + e_z^2) / 3) for errors (..., 3) in m."""
+    error = np.asarray(error, dtype=float)
+    return np.sqrt(np.sum(error**2, axis=-1) / 3.0)
+
+
+def rms_over(error: np.ndarray, t: np.ndarray, window: tuple[float, float] | None = None) -> float:
+    """sqrt(mean over samples in ``window`` (inclusive, s) of (e_x^2 + e_y^2 + e_z^2)/3); nan if empty."""
+    error = np.asarray(error, dtype=float)
+    if window is None:
+        mask = np.ones(len(t), dtype=bool)
+    else:
+        mask = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
+    if not mask.any():
+        return float("nan")
+    return float(np.sqrt(np.mean(np.sum(error[mask] ** 2, axis=-1) / 3.0)))
+
+
+def sinusoidal_wind(amplitude: float, frequency: float = WIND_FREQUENCY, phase: float = 0.0,
+                    direction: tuple[float, float] = (1.0, 0.0), mean=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """The wind vector (``physics.params`` W_* layout): mean + amplitude sin(2 pi f t + phase) along direction."""
+    w = np.zeros(P.N_WIND)
+    w[P.W_MEAN_X], w[P.W_MEAN_Y], w[P.W_MEAN_Z] = mean
+    w[P.W_AMPLITUDE] = amplitude
+    w[P.W_FREQUENCY] = frequency
+    w[P.W_PHASE] = phase
+    norm = math.hypot(*direction)
+    w[P.W_DIR_X], w[P.W_DIR_Y] = (direction[0] / norm, direction[1] / norm) if norm > 0 else (1.0, 0.0)
+    return w
+
+
+NO_GUSTS = np.zeros((0, 3))
+
+
+def case_config(config: str, attitude: str | None = "geometric", base: SimConfig | None = None) -> SimConfig:
+    """The simulator configuration of a case: ``base`` (default: the paper) in free or tethered flight."""
+    if config not in CONFIGS:
+        raise ValueError(f"config must be 'free' or 'tethered', got {config!r}")
+    cfg = base if base is not None else SimConfig()
+    over: dict[str, Any] = {"tethered": config == "tethered"}
+    if attitude is not None:
+        over["attitude"] = {"mode": attitude}
+    return cfg.replace(**over)
+
+
+@dataclass
+class CaseResult:
+    """One Section 4 run. Arrays per sample k = 0..n_steps at t = k T."""
+
+    config: str
+    wind_amplitude: float  # m/s
+    t: np.ndarray  # (N,) s
+    position: np.ndarray  # (N, 3) m
+    error: np.ndarray  # (N, 3) m, r - r_d
+    tether_force: np.ndarray  # (N, 3) N, on the vehicle
+    rms_total: float  # m
+    rms_hover: float  # m
+    hover_window: tuple[float, float]  # s
+    climb_settling_time: float  # s: after it, |e_z - e_z(end)| stays below SETTLE_BAND x the climb
+    attitude: str
+    integrator: str
+
+    @property
+    def error_eq26(self) -> np.ndarray:
+        """E(t) of eq 26 per sample, m."""
+        return error_rms(self.error)
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "config": self.config,
+            "wind_amplitude": float(self.wind_amplitude),
+            "rms_total": _num(self.rms_total),
+            "rms_hover": _num(self.rms_hover),
+            "hover_window": [float(self.hover_window[0]), float(self.hover_window[1])],
+            "climb_settling_time": _num(self.climb_settling_time),
+            "final_position": [float(x) for x in self.position[-1]],
+            "attitude": self.attitude,
+            "integrator": self.integrator,
+        }
+
+
+def _num(x: float) -> float | None:
+    """JSON-safe float (None for nan/inf)."""
+    return float(x) if math.isfinite(x) else None
+
+
+def _settling_time(t: np.ndarray, ez: np.ndarray, band: float) -> float:
+    outside = np.nonzero(np.abs(ez - ez[-1]) > band)[0]
+    if len(outside) == 0:
+        return float(t[0])
+    k = outside[-1] + 1
+    return float(t[k]) if k < len(t) else float("nan")
+
+
+def run_case(
+    config: str,
+    wind_amplitude: float,
+    *,
+    attitude: str | None = "geometric",
+    base_config: SimConfig | None = None,
+    duration: float = DURATION,
+    hover_window: tuple[float, float] | None = HOVER_WINDOW,
+    wind_frequency: float = WIND_FREQUENCY,
+    wind_phase: float = 0.0,
+    target: Sequence[float] = TARGET,
+    start: Sequence[float] = START,
+    ctrl_every: int = 1,
+) -> CaseResult:
+    """One run of Section 4: from ``start`` (on the ground, tether coiled) to hover at ``target``.
+
+    ``config``: "free" or "tethered"; ``wind_amplitude`` m/s of the X sinusoid at ``wind_frequency``
+    Hz; the physics step and the integrator come from ``base_config`` (default: the paper's
+    T = 2 ms, fixed ROS2 step); ``attitude`` "geometric", "ideal" or None (keep the config's).
+    ``hover_window`` (s) is clipped to the run; None = the run's second half.
+    """
+    cfg = case_config(config, attitude, base_config)
+    p, c, n = cfg.params_array(), cfg.controller_array(), cfg.n_nodes
+    h = cfg.sim.sim_dt
+    n_steps = int(round(duration / h))
+    if n_steps < 1:
+        raise ValueError(f"duration {duration} s is shorter than one step of {h} s")
+    integrator = sim.INTEGRATOR_ACCURATE if cfg.sim.integrator == "accurate" else sim.INTEGRATOR_FIXED
+    wind = sinusoidal_wind(wind_amplitude, wind_frequency, wind_phase)
+    target_arr = np.asarray(target, dtype=float)
+    state0 = sim.initial_state(np.asarray(start, dtype=float), params=p, n_nodes=n)
+    states, forces = sim.run_baseline(state0, target_arr, 0.0, h, n_steps, ctrl_every, p, c, wind, NO_GUSTS, n,
+                                      integrator, cfg.sim.min_substep)
+    t = np.arange(n_steps + 1) * h
+    pos = states[:, P.S_POS:P.S_POS + 3].copy()
+    err = pos - target_arr
+    t_end = float(t[-1])
+    if hover_window is None:
+        window = (0.5 * t_end, t_end)
+    else:
+        window = (float(hover_window[0]), min(float(hover_window[1]), t_end))
+    climb = max(abs(target_arr[2] - float(start[2])), 1e-9)
+    return CaseResult(
+        config=config,
+        wind_amplitude=float(wind_amplitude),
+        t=t,
+        position=pos,
+        error=err,
+        tether_force=np.asarray(forces).copy(),
+        rms_total=rms_over(err, t),
+        rms_hover=rms_over(err, t, window),
+        hover_window=window,
+        climb_settling_time=_settling_time(t, err[:, 2], SETTLE_BAND * climb),
+        attitude=cfg.attitude.mode,
+        integrator=cfg.sim.integrator,
+    )
+
+
+# ---- Fig. 5 -----------------------------------------------------------------------------------
+
+
+@dataclass
+class TetherShape:
+    """The tether under a constant X wind after settling with the controller holding ``TARGET``."""
+
+    wind_speed: float  # m/s
+    nodes: np.ndarray  # (n, 3) m, anchor first, vehicle (last node) last
+    max_speed_end: float  # m/s, largest node or vehicle speed over the last second (settling check)
+
+    @property
+    def last_node_height(self) -> float:
+        return float(self.nodes[-1, 2])
+
+
+def tether_shape(
+    wind_speed: float,
+    *,
+    base_config: SimConfig | None = None,
+    attitude: str | None = "geometric",
+    n_nodes: int = FIG5_NODES,
+    settle: float = FIG5_SETTLE,
+    target: Sequence[float] = TARGET,
+    start: Sequence[float] | None = None,
+) -> TetherShape:
+    """Hold ``target`` with the paper's controller in a constant X wind of ``wind_speed`` m/s for
+    ``settle`` s and return the tether's nodes at the end.
+
+    The run starts at ``start`` (default: the vehicle at the target, at rest, the tether in its
+    static still-air shape), not from the ground: lifting the coiled tether off the ground at climb
+    speed sets the nearly vertical chain whipping sideways, and in still or light air (nothing but
+    the weak quadratic drag damps a taut chain's lateral modes; the axial damper does not) that
+    motion lasts far longer than any reasonable settling time -- with the ``accurate`` integrator
+    still ~30 m/s node speeds after 40 s at 0 m/s wind. From the hover every speed settles to
+    below 0.05 m/s within 20 s (``max_speed_end`` reports it).
+    """
+    if start is None:
+        start = target
+    cfg = case_config("tethered", attitude, base_config).replace(tether={"n_nodes": int(n_nodes)})
+    p, c, n = cfg.params_array(), cfg.controller_array(), cfg.n_nodes
+    h = cfg.sim.sim_dt
+    n_steps = max(int(round(settle / h)), 1)
+    integrator = sim.INTEGRATOR_ACCURATE if cfg.sim.integrator == "accurate" else sim.INTEGRATOR_FIXED
+    wind = sinusoidal_wind(0.0, mean=(float(wind_speed), 0.0, 0.0))
+    state0 = sim.initial_state(np.asarray(start, dtype=float), params=p, n_nodes=n)
+    states, _ = sim.run_baseline(state0, np.asarray(target, dtype=float), 0.0, h, n_steps, 1, p, c, wind,
+                                 NO_GUSTS, n, integrator, cfg.sim.min_substep)
+    last = max(int(round(1.0 / h)), 1)
+    nf = n - 2
+    tail = states[-last:]
+    v_vehicle = np.linalg.norm(tail[:, P.S_VEL:P.S_VEL + 3], axis=1).max()
+    if nf > 0:
+        vn = tail[:, P.S_NODES + 3 * nf:P.S_NODES + 6 * nf].reshape(len(tail), nf, 3)
+        v_nodes = np.linalg.norm(vn, axis=2).max()
+    else:
+        v_nodes = 0.0
+    _, _, _, nodes = sim.tether_readout(states[-1], n_steps * h, p, wind, NO_GUSTS, n)
+    return TetherShape(float(wind_speed), np.asarray(nodes).copy(), float(max(v_vehicle, v_nodes)))
+
+
+# ---- the paper's claims -------------------------------------------------------------------------
+
+
+def _strictly_increasing(values: Sequence[float]) -> bool:
+    return all(b > a for a, b in zip(values, values[1:]))
+
+
+def check_claims(cases: Sequence[CaseResult], shapes: Sequence[TetherShape]) -> dict[str, Any]:
+    """The paper's three claims as booleans (computed, whatever they show).
+
+    1. Tethered error below free error at every amplitude (Section 4 / conclusions), for both RMS.
+    2. Free-flight error grows with the amplitude ("the greater the disturbance amplitude is, the
+       greater will be the control error for the free flight vehicle"), strictly, for both RMS.
+    3. The last node (the vehicle end) lowers along Z_R as the constant wind grows (Fig. 5), strictly.
+    """
+    by = {(r.config, r.wind_amplitude): r for r in cases}
+    amps = sorted({r.wind_amplitude for r in cases})
+    out: dict[str, Any] = {}
+    for key in ("rms_total", "rms_hover"):
+        pairs = [(getattr(by[("free", a)], key), getattr(by[("tethered", a)], key)) for a in amps
+                 if ("free", a) in by and ("tethered", a) in by]
+        out.setdefault("tethered_below_free_every_amplitude", {})[key] = bool(
+            pairs and all(te < fr for fr, te in pairs))
+        free = [getattr(by[("free", a)], key) for a in amps if ("free", a) in by]
+        out.setdefault("free_error_grows_with_amplitude", {})[key] = bool(len(free) > 1 and _strictly_increasing(free))
+    heights = [s.last_node_height for s in sorted(shapes, key=lambda s: s.wind_speed)]
+    out["last_node_lowers_as_wind_grows"] = bool(len(heights) > 1 and _strictly_increasing([-z for z in heights]))
+    return out
+
+
+# ---- figures ------------------------------------------------------------------------------------
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_fig4(cases: Sequence[CaseResult], path: Path) -> Path:
+    """Fig. 4: eq 26 error against time, free versus tethered, one panel per amplitude."""
+    plt = _pyplot()
+    amps = sorted({r.wind_amplitude for r in cases})
+    by = {(r.config, r.wind_amplitude): r for r in cases}
+    ncol = 2 if len(amps) > 1 else 1
+    nrow = int(math.ceil(len(amps) / ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(6.0 * ncol, 3.6 * nrow), sharex=True, squeeze=False)
+    style = {"free": dict(color="tab:red", label="free flight"),
+             "tethered": dict(color="tab:blue", label="tethered")}
+    for ax, a in zip(axes.flat, amps):
+        for conf in CONFIGS:
+            r = by.get((conf, a))
+            if r is None:
+                continue
+            e = np.maximum(r.error_eq26, 1e-5)
+            ax.semilogy(r.t, e, lw=1.1, **style[conf],
+                        )
+        r0 = by.get(("free", a)) or by.get(("tethered", a))
+        w0, w1 = r0.hover_window
+        ax.axvspan(w0, w1, color="0.9", zorder=0)
+        ax.text(0.5 * (w0 + w1), 0.97, "hover window", transform=ax.get_xaxis_transform(), ha="center",
+                va="top", fontsize=8, color="0.35")
+        lines = [f"{conf}: RMS total {by[(conf, a)].rms_total:.3f} m, hover {by[(conf, a)].rms_hover:.3f} m"
+                 for conf in CONFIGS if (conf, a) in by]
+        ax.text(0.02, 0.03, "\n".join(lines), transform=ax.transAxes, fontsize=7.5, va="bottom",
+                bbox=dict(facecolor="white", alpha=0.8, edgecolor="0.8"))
+        ax.set_title(f"wind amplitude {a:g} m/s, {WIND_FREQUENCY:g} Hz along X")
+        ax.set_ylabel("E(t) eq 26 [m]")
+        ax.set_ylim(1e-4, 20.0)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    for ax in list(axes.flat)[len(amps):]:
+        ax.set_visible(False)
+    fig.suptitle("Fig. 4: position error, hover at [0, 0, 10] m from the ground (log scale)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_rms_bars(cases: Sequence[CaseResult], path: Path) -> Path:
+    """RMS per case (total and hover window), free versus tethered per amplitude."""
+    plt = _pyplot()
+    amps = sorted({r.wind_amplitude for r in cases})
+    by = {(r.config, r.wind_amplitude): r for r in cases}
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.0))
+    x = np.arange(len(amps))
+    wdt = 0.38
+    colors = {"free": "tab:red", "tethered": "tab:blue"}
+    for ax, key, title in ((axes[0], "rms_total", "whole run (t in [0, end])"),
+                           (axes[1], "rms_hover", "hover window")):
+        for k, conf in enumerate(CONFIGS):
+            vals = [getattr(by[(conf, a)], key) if (conf, a) in by else np.nan for a in amps]
+            bars = ax.bar(x + (k - 0.5) * wdt, vals, wdt, color=colors[conf], label=conf)
+            for b, v in zip(bars, vals):
+                if np.isfinite(v):
+                    ax.text(b.get_x() + b.get_width() / 2, v, f"{v:.3f}", ha="center", va="bottom", fontsize=7.5)
+        if key == "rms_hover":
+            r0 = cases[0]
+            title = f"hover window t in [{r0.hover_window[0]:g}, {r0.hover_window[1]:g}] s"
+        ax.set_title(f"RMS error (eq 26), {title}")
+        ax.set_xticks(x, [f"{a:g} m/s" for a in amps])
+        ax.set_xlabel("wind amplitude")
+        ax.set_ylabel("RMS [m]")
+        ax.grid(True, axis="y", alpha=0.3)
+        ax.legend(fontsize=8)
+        top = np.nanmax([getattr(r, key) for r in cases])
+        if np.isfinite(top):
+            ax.set_ylim(0, 1.15 * top)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_fig5(shapes: Sequence[TetherShape], path: Path) -> Path:
+    """Fig. 5: the tether's nodes in the X-Z plane under constant X winds (left: true scale; right:
+    X stretched so that the small horizontal offsets read)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 6.0), gridspec_kw={"width_ratios": [1, 1.4]})
+    cmap = plt.get_cmap("viridis")
+    shapes = sorted(shapes, key=lambda s: s.wind_speed)
+    for ax in axes:
+        for k, s in enumerate(shapes):
+            col = cmap(k / max(len(shapes) - 1, 1))
+            ax.plot(s.nodes[:, 0], s.nodes[:, 2], "-o", color=col, ms=5, lw=1.0,
+                    label=f"{s.wind_speed:g} m/s: last node z = {s.last_node_height:.3f} m")
+            ax.plot(s.nodes[-1, 0], s.nodes[-1, 2], "s", color=col, ms=10, mfc="none")
+        ax.plot([TARGET[0]], [TARGET[2]], "k+", ms=12, label="target [0, 0, 10] m")
+        ax.set_xlabel("X_R [m]")
+        ax.set_ylabel("Z_R [m]")
+        ax.grid(True, alpha=0.3)
+    axes[0].set_aspect("equal", adjustable="datalim")
+    axes[0].set_title("true scale")
+    axes[1].set_title("X stretched")
+    axes[1].legend(fontsize=8, loc="lower right")
+    n = len(shapes[0].nodes) if shapes else FIG5_NODES
+    fig.suptitle(f"Fig. 5: tether geometry, {n} nodes, constant X wind, controller holding [0, 0, 10] m "
+                 "(squares: the last node = the vehicle)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+# ---- everything -------------------------------------------------------------------------------
+
+
+@dataclass
+class Reproduction:
+    cases: list[CaseResult]
+    shapes: list[TetherShape]
+    claims: dict[str, Any]
+    figures: list[str] = field(default_factory=list)
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "cases": [r.summary() for r in self.cases],
+            "claims": self.claims,
+            "figures": list(self.figures),
+            "fig5": {
+                "wind_speeds": [s.wind_speed for s in self.shapes],
+                "last_node_height": [s.last_node_height for s in self.shapes],
+                "max_speed_last_second": [s.max_speed_end for s in self.shapes],
+                "nodes": [s.nodes.tolist() for s in self.shapes],
+            },
+            "settings": self.settings,
+        }
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2)
+
+
+def reproduce(
+    out_dir: str | Path = "out/reproduce",
+    *,
+    attitude: str | None = "geometric",
+    config: SimConfig | str | Path | None = None,
+    duration: float = DURATION,
+    hover_window: tuple[float, float] | None = HOVER_WINDOW,
+    amplitudes: Sequence[float] = AMPLITUDES,
+    fig5_wind_speeds: Sequence[float] = FIG5_WIND_SPEEDS,
+    fig5_settle: float = FIG5_SETTLE,
+    figures: bool = True,
+) -> Reproduction:
+    """All 8 cases (free/tethered x amplitudes), the Fig. 5 shapes, the claims and the figures."""
+    base = load_config(config) if isinstance(config, (str, Path)) else config
+    cases = [run_case(conf, a, attitude=attitude, base_config=base, duration=duration, hover_window=hover_window)
+             for conf in CONFIGS for a in amplitudes]
+    shapes = [tether_shape(v, base_config=base, attitude=attitude, settle=fig5_settle) for v in fig5_wind_speeds]
+    claims = check_claims(cases, shapes)
+    paths: list[str] = []
+    if figures:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        paths.append(str(plot_fig4(cases, out / "fig4_error.png")))
+        paths.append(str(plot_rms_bars(cases, out / "fig4_rms_bars.png")))
+        paths.append(str(plot_fig5(shapes, out / "fig5_tether_geometry.png")))
+    settings = {
+        "target": list(TARGET),
+        "start": list(START),
+        "duration": duration,
+        "sim_dt": float(cases[0].t[1] - cases[0].t[0]) if cases and len(cases[0].t) > 1 else None,
+        "controller_every_step": True,
+        "wind": f"X sinusoid, {WIND_FREQUENCY:g} Hz, phase 0",
+        "hover_window": list(cases[0].hover_window) if cases else None,
+        "attitude": cases[0].attitude if cases else attitude,
+        "integrator": cases[0].integrator if cases else None,
+        "fig5_nodes": FIG5_NODES,
+        "fig5_settle": fig5_settle,
+    }
+    return Reproduction(cases, shapes, claims, paths, settings)
+
+
+def format_table(rep: Reproduction) -> str:
+    """Plain-text report: RMS per case, the Fig. 5 heights, the claims and the figure paths."""
+    lines = []
+    s = rep.settings
+    w = rep.cases[0].hover_window if rep.cases else (float("nan"),) * 2
+    lines.append(f"Section 4 runs: [0,0,0] -> [0,0,10] m, {s.get('duration')} s at {s.get('sim_dt'):.4g} s, "
+                 f"X wind A sin(2 pi {WIND_FREQUENCY:g} t), attitude {s.get('attitude')}, "
+                 f"integrator {s.get('integrator')}")
+    lines.append(f"RMS of eq 26: total = t in [0, {rep.cases[0].t[-1]:g}] s, hover = t in [{w[0]:g}, {w[1]:g}] s")
+    lines.append("")
+    lines.append(f"{'config':<10}{'A [m/s]':>9}{'RMS total [m]':>15}{'RMS hover [m]':>15}{'settled by [s]':>16}")
+    for r in rep.cases:
+        lines.append(f"{r.config:<10}{r.wind_amplitude:>9g}{r.rms_total:>15.4f}{r.rms_hover:>15.4f}"
+                     f"{r.climb_settling_time:>16.2f}")
+    lines.append("")
+    lines.append(f"Fig. 5 ({FIG5_NODES} nodes, constant X wind, after {s.get('fig5_settle')} s holding [0,0,10]):")
+    lines.append(f"{'wind [m/s]':>11}{'last node z [m]':>17}{'last node x [m]':>17}{'max speed last 1 s':>20}")
+    for sh in rep.shapes:
+        lines.append(f"{sh.wind_speed:>11g}{sh.last_node_height:>17.4f}{sh.nodes[-1, 0]:>17.4f}"
+                     f"{sh.max_speed_end:>20.2e}")
+    lines.append("")
+    lines.append("The paper's claims (computed):")
+    c = rep.claims
+    for key in ("rms_total", "rms_hover"):
+        lines.append(f"  tethered error below free at every amplitude ({key}): "
+                     f"{c['tethered_below_free_every_amplitude'][key]}")
+    for key in ("rms_total", "rms_hover"):
+        lines.append(f"  free-flight error grows with amplitude ({key}): {c['free_error_grows_with_amplitude'][key]}")
+    lines.append(f"  last node lowers as the wind grows (Fig. 5): {c['last_node_lowers_as_wind_grows']}")
+    if rep.figures:
+        lines.append("")
+        lines.append("Figures:")
+        lines.extend(f"  {f}" for f in rep.figures)
+    return "\n".join(lines)
