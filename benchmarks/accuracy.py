@@ -29,11 +29,11 @@ from scipy.integrate import solve_ivp
 
 from tmav_gym.config import SimConfig
 from tmav_gym.control.attitude import attitude_wrench
-from tmav_gym.physics.integrate import project, rates, step_accurate, step_fixed
+from tmav_gym.physics.integrate import rates, step_fixed, step_substepped
 from tmav_gym.physics.params import N_WIND, S_POS, S_QUAT, S_VEL, W_AMPLITUDE, W_DIR_X, W_FREQUENCY
 from tmav_gym.physics.vehicle import frame_drag, rotation_matrix
 from tmav_gym.physics.wind import wind_velocity
-from tmav_gym.sim import MIN_SUBSTEP, baseline_command, initial_state, tether_readout
+from tmav_gym.sim import baseline_command, initial_state, tether_readout
 from tmav_gym.control.saturated import saturate_thrust_vector
 
 CASES = {"taut": (0.0, 0.0, 11.0), "hover": (0.0, 0.0, 10.0), "slack": (2.0, 0.0, 9.5)}
@@ -148,8 +148,8 @@ def scheme_run(case: str, t_end: float, integrator: str = "fixed", h: float = HO
         for j in range(sub):
             y_old = y
             if integrator == "accurate":
-                y, count = step_accurate(y, wrench, t, h, p, wind, gusts, n, MIN_SUBSTEP)
-                substeps += count
+                y = step_substepped(y, wrench, t, h, p, wind, gusts, n, cfg.sim.substeps)
+                substeps += cfg.sim.substeps
             else:
                 y = step_fixed(y, wrench, t, h, p, wind, gusts, n)
                 substeps += 1

@@ -169,12 +169,13 @@ class SimParams:
     """Time steps and integrator."""
 
     sim_dt: float = 0.002  # s, physics step (the paper's T)
-    integrator: str = "fixed"  # "fixed": one ROS2 step per sim_dt; "accurate": error-controlled sub-steps
-    tolerance: float = 1e-6  # m and m/s, local error per sub-step of the "accurate" integrator
+    integrator: str = "fixed"  # "fixed": one ROS2 step per sim_dt; "accurate": ``substeps`` per sim_dt
+    substeps: int = 16  # ROS2 steps per sim_dt in the "accurate" mode (16: meets the Radau bars)
 
     def validate(self) -> None:
         _positive("sim.sim_dt", self.sim_dt)
-        _positive("sim.tolerance", self.tolerance)
+        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
+            raise ConfigError(f"sim.substeps must be an integer >= 1, got {self.substeps!r}")
         if self.integrator not in ("fixed", "accurate"):
             raise ConfigError(f"sim.integrator must be 'fixed' or 'accurate', got {self.integrator!r}")
 

@@ -86,6 +86,15 @@ def sinusoidal_wind(amplitude: float, frequency: float = WIND_FREQUENCY, phase: 
 NO_GUSTS = np.zeros((0, 3))
 
 
+def _kernel_settings(cfg: SimConfig) -> tuple[float, int, float]:
+    """(physics step h in s, integrator code, the last kernel argument) for the ``sim`` kernels."""
+    code = sim.INTEGRATOR_ACCURATE if cfg.sim.integrator == "accurate" else sim.INTEGRATOR_FIXED
+    last = getattr(cfg.sim, "tolerance", None)
+    if last is None:  # older configs named it min_substep
+        last = getattr(cfg.sim, "min_substep")
+    return cfg.sim.sim_dt, code, float(last)
+
+
 def case_config(config: str, attitude: str | None = "geometric", base: SimConfig | None = None) -> SimConfig:
     """The simulator configuration of a case: ``base`` (default: the paper) in free or tethered flight."""
     if config not in CONFIGS:
@@ -169,16 +178,15 @@ def run_case(
     """
     cfg = case_config(config, attitude, base_config)
     p, c, n = cfg.params_array(), cfg.controller_array(), cfg.n_nodes
-    h = cfg.sim.sim_dt
+    h, integrator, tol = _kernel_settings(cfg)
     n_steps = int(round(duration / h))
     if n_steps < 1:
         raise ValueError(f"duration {duration} s is shorter than one step of {h} s")
-    integrator = sim.INTEGRATOR_ACCURATE if cfg.sim.integrator == "accurate" else sim.INTEGRATOR_FIXED
     wind = sinusoidal_wind(wind_amplitude, wind_frequency, wind_phase)
     target_arr = np.asarray(target, dtype=float)
     state0 = sim.initial_state(np.asarray(start, dtype=float), params=p, n_nodes=n)
     states, forces = sim.run_baseline(state0, target_arr, 0.0, h, n_steps, ctrl_every, p, c, wind, NO_GUSTS, n,
-                                      integrator, cfg.sim.min_substep)
+                                      integrator, tol)
     t = np.arange(n_steps + 1) * h
     pos = states[:, P.S_POS:P.S_POS + 3].copy()
     err = pos - target_arr
@@ -245,13 +253,12 @@ def tether_shape(
         start = target
     cfg = case_config("tethered", attitude, base_config).replace(tether={"n_nodes": int(n_nodes)})
     p, c, n = cfg.params_array(), cfg.controller_array(), cfg.n_nodes
-    h = cfg.sim.sim_dt
+    h, integrator, tol = _kernel_settings(cfg)
     n_steps = max(int(round(settle / h)), 1)
-    integrator = sim.INTEGRATOR_ACCURATE if cfg.sim.integrator == "accurate" else sim.INTEGRATOR_FIXED
     wind = sinusoidal_wind(0.0, mean=(float(wind_speed), 0.0, 0.0))
     state0 = sim.initial_state(np.asarray(start, dtype=float), params=p, n_nodes=n)
     states, _ = sim.run_baseline(state0, np.asarray(target, dtype=float), 0.0, h, n_steps, 1, p, c, wind,
-                                 NO_GUSTS, n, integrator, cfg.sim.min_substep)
+                                 NO_GUSTS, n, integrator, tol)
     last = max(int(round(1.0 / h)), 1)
     nf = n - 2
     tail = states[-last:]

@@ -15,7 +15,7 @@ from numba import njit, prange
 
 from .control.attitude import attitude_wrench
 from .control.saturated import saturate_thrust_vector, saturated_thrust_vector
-from .physics.integrate import step_accurate, step_fixed, tether_state
+from .physics.integrate import step_fixed, step_substepped, tether_state
 from .physics.params import (
     FASTMATH,
     P_EA,
@@ -34,27 +34,25 @@ from .physics.vehicle import rotation_matrix
 
 INTEGRATOR_FIXED = 0
 INTEGRATOR_ACCURATE = 1
-MIN_SUBSTEP = 1e-6  # s, floor of the accurate mode's sub-steps
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def physics_step(state, thrust_cmd, t, h, p, wind, gusts, n, integrator, tolerance):
+def physics_step(state, thrust_cmd, t, h, p, wind, gusts, n, integrator, accurate_substeps):
     """One physics step of h seconds under a held thrust-vector command; returns the new state."""
     y = state.copy()
     wrench = attitude_wrench(y, thrust_cmd, p)
     if integrator == INTEGRATOR_ACCURATE:
-        y, _ = step_accurate(y, wrench, t, h, p, wind, gusts, n, MIN_SUBSTEP)
-        return y
+        return step_substepped(y, wrench, t, h, p, wind, gusts, n, accurate_substeps)
     return step_fixed(y, wrench, t, h, p, wind, gusts, n)
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def advance(state, thrust_cmd, t, h, n_substeps, p, c, wind, gusts, n, integrator, tolerance):
+def advance(state, thrust_cmd, t, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps):
     """A control step: saturate the command (f_min, f_max, phi_max), then ``n_substeps`` physics steps."""
     cmd = saturate_thrust_vector(thrust_cmd, c)
     y = state
     for k in range(n_substeps):
-        y = physics_step(y, cmd, t + k * h, h, p, wind, gusts, n, integrator, tolerance)
+        y = physics_step(y, cmd, t + k * h, h, p, wind, gusts, n, integrator, accurate_substeps)
     return y
 
 
@@ -82,7 +80,7 @@ def tether_readout(state, t, p, wind, gusts, n):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def run_baseline(state0, target, t0, h, n_steps, ctrl_every, p, c, wind, gusts, n, integrator, tolerance):
+def run_baseline(state0, target, t0, h, n_steps, ctrl_every, p, c, wind, gusts, n, integrator, accurate_substeps):
     """Closed loop with the paper's controller, updated every ``ctrl_every`` physics steps.
 
     Returns per sample k = 0..n_steps (time t0 + k h): states (n_steps+1, len(state)), tether force on
@@ -101,7 +99,7 @@ def run_baseline(state0, target, t0, h, n_steps, ctrl_every, p, c, wind, gusts, 
         t = t0 + k * h
         if k % ctrl_every == 0:
             cmd = saturate_thrust_vector(baseline_command(y, target, c), c)
-        y = physics_step(y, cmd, t, h, p, wind, gusts, n, integrator, tolerance)
+        y = physics_step(y, cmd, t, h, p, wind, gusts, n, integrator, accurate_substeps)
         states[k + 1] = y
         f, _, _, _ = tether_readout(y, t + h, p, wind, gusts, n)
         forces[k + 1] = f
@@ -253,11 +251,11 @@ def initial_state(
 
 
 @njit(cache=True, fastmath=FASTMATH, parallel=True)
-def advance_batch(states, thrust_cmds, times, h, n_substeps, p, c, winds, gusts, n, integrator, tolerance):
+def advance_batch(states, thrust_cmds, times, h, n_substeps, p, c, winds, gusts, n, integrator, accurate_substeps):
     """``advance`` for a batch: states (N, m), commands (N, 3), times (N,), winds (N, N_WIND),
     gusts (N, k, 3). One environment per parallel iteration; returns new states (N, m)."""
     out = np.empty_like(states)
     for i in prange(states.shape[0]):
         out[i] = advance(states[i], thrust_cmds[i], times[i], h, n_substeps, p, c, winds[i], gusts[i], n,
-                         integrator, tolerance)
+                         integrator, accurate_substeps)
     return out

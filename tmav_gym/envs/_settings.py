@@ -321,7 +321,8 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
         h=h,
         n_substeps=n_sub,
         integrator=sim.INTEGRATOR_ACCURATE if cfg.sim.integrator == "accurate" else sim.INTEGRATOR_FIXED,
-        min_substep=cfg.sim.min_substep,
+        # last argument of sim.advance: sim.tolerance (was sim.min_substep in earlier versions)
+        min_substep=float(getattr(cfg.sim, "tolerance", getattr(cfg.sim, "min_substep", 0.0))),
         ctrl_dt=ctrl_dt,
         n_steps=n_steps,
         target=target,

@@ -29,6 +29,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .. import sim
+from ..physics.params import N_WIND
 from . import _kernels as K
 from ._settings import Settings, build_settings, sample_episode
 from .tethered_hover import settings_for_options
@@ -55,7 +56,7 @@ class HoverBatch:
         self.err2_sum = np.zeros(N)
         self.ep_return = np.zeros(N)
         self.targets = np.tile(s.target, (N, 1))
-        self.winds = np.zeros((N, s.p.shape[0] and 9))
+        self.winds = np.zeros((N, N_WIND))
         self.gusts = np.zeros((N, 0, 3))
         rows = s.n_steps + 1 if s.noise_on else 1
         self.noise = np.zeros((N, rows, s.obs_dim), dtype=np.float32)

@@ -20,8 +20,8 @@ The Jacobian covers every element that is stretched now, at an explicit predicti
 at the intermediate stage (re-factorised if that set grows): an element that snaps taut during a
 step must be implicit in it, otherwise the step is unstable.
 
-Slack/taut switches are impacts of about 50 us (d / node mass ~ 2e4 1/s). ``step_accurate`` locates
-each one inside the 2 ms step by halving sub-steps around it; ``step_fixed`` takes one ROS2 step.
+``step_fixed`` takes one ROS2 step per physics step (the fast default); ``step_substepped`` takes
+several (the accurate mode; see its docstring for why sub-steps and not switch location).
 """
 
 import math
@@ -462,64 +462,17 @@ def step_fixed(state, wrench, t, h, p, wind, gusts, n):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def element_lengths(state, n):
-    """Stretched length (m) and elongation rate (m/s) of every element, straight from the state."""
-    nodes, vel = tether_arrays(state, n)
-    _, length, rate = element_geometry(nodes, vel)
-    return length, rate
+def step_substepped(state, wrench, t, h, p, wind, gusts, n, substeps):
+    """Advance by h with ``substeps`` equal ROS2 steps (the accurate mode).
 
-
-@njit(cache=True, fastmath=FASTMATH)
-def step_accurate(state, wrench, t, h, p, wind, gusts, n, min_substep):
-    """Advance by h with ROS2 sub-steps that end at every slack/taut switch (event location).
-
-    A switch (an element's length crossing l_u) is a kink in the force law: a step across it
-    linearises the wrong law for part of the step, and the ~50 us snap that follows makes that
-    error large. So each sub-step is cut where the first switch is predicted, from each element's
-    length and elongation rate (l_u - l)/l_dot, and a sub-step whose end shows a switch that was
-    not predicted is retried, cut by the secant estimate of its crossing time; sub-steps never go
-    below ``min_substep`` (s). The snap itself then falls at the start of a sub-step, where the
-    L-stable scheme absorbs it. Returns (new state, number of ROS2 sub-steps).
+    Why not one 2 ms step: a stretched chain relaxes its strain through the dampers with rates up
+    to about 4 EA / (l_u d) ~ 800 1/s (9 nodes), which a 2 ms ROS2 step keeps stable but not
+    accurate (h lambda ~ 1.6); slack/taut snaps excite those modes. At 1/16 of 2 ms (h lambda ~ 0.1)
+    the Radau comparison in ``benchmarks/accuracy.py`` meets its bars; locating the switches inside
+    a 2 ms step does not, since the kinks are not where the error comes from.
     """
-    y = state.copy()
-    if p[P_TETHER_ON] == 0.0:
-        return step_fixed(y, wrench, t, h, p, wind, gusts, n), 1
-    ne = n - 1
-    l_u = p[P_TETHER_LENGTH] / ne
-    literal = p[P_TENSION_ONLY] == 0.0
-    done = 0.0
-    count = 0
-    length, rate = element_lengths(y, n)
-    while done < h * (1.0 - 1e-12):
-        hs = h - done
-        if not literal:
-            for e in range(ne):
-                gap = l_u - length[e]
-                if gap > 0.0 and rate[e] > 0.0:  # slack, closing: predicted snap
-                    hs = min(hs, gap / rate[e])
-                elif gap < 0.0 and rate[e] < 0.0:  # stretched, shortening: predicted release
-                    hs = min(hs, gap / rate[e])
-            hs = min(max(hs * 1.001, min_substep), h - done)
-        for _ in range(30):
-            y_new, _err = ros2_step(y, wrench, t + done, hs, p, wind, gusts, n)
-            count += 1
-            y_new = project(y_new, n, p)
-            length_new, rate_new = element_lengths(y_new, n)
-            if literal or hs <= min_substep:
-                break
-            # an unpredicted switch inside the step: cut at the earliest secant crossing estimate
-            frac = 1.0
-            for e in range(ne):
-                a0 = length[e] - l_u
-                a1 = length_new[e] - l_u
-                if (a0 > 0.0) != (a1 > 0.0):
-                    fe = a0 / (a0 - a1)
-                    if fe < frac:
-                        frac = fe
-            if frac >= 0.98:
-                break
-            hs = max(hs * frac * 1.001, min_substep)
-        y = y_new
-        length, rate = length_new, rate_new
-        done += hs
-    return y, count
+    y = state
+    hs = h / substeps
+    for k in range(substeps):
+        y = step_fixed(y, wrench, t + k * hs, hs, p, wind, gusts, n)
+    return y
