@@ -86,13 +86,17 @@ def sinusoidal_wind(amplitude: float, frequency: float = WIND_FREQUENCY, phase: 
 NO_GUSTS = np.zeros((0, 3))
 
 
-def _kernel_settings(cfg: SimConfig) -> tuple[float, int, float]:
-    """(physics step h in s, integrator code, the last kernel argument) for the ``sim`` kernels."""
+def kernel_settings(cfg: SimConfig) -> tuple[float, int, Any]:
+    """(physics step h in s, integrator code, last argument) for the ``sim`` kernels.
+
+    The last kernel argument is the accurate mode's setting (``sim.substeps``; older configs named
+    it ``tolerance`` or ``min_substep``), passed with its own type.
+    """
     code = sim.INTEGRATOR_ACCURATE if cfg.sim.integrator == "accurate" else sim.INTEGRATOR_FIXED
-    last = getattr(cfg.sim, "tolerance", None)
-    if last is None:  # older configs named it min_substep
-        last = getattr(cfg.sim, "min_substep")
-    return cfg.sim.sim_dt, code, float(last)
+    for name in ("substeps", "tolerance", "min_substep"):
+        if hasattr(cfg.sim, name):
+            return cfg.sim.sim_dt, code, getattr(cfg.sim, name)
+    raise AttributeError("SimParams has none of substeps / tolerance / min_substep")
 
 
 def case_config(config: str, attitude: str | None = "geometric", base: SimConfig | None = None) -> SimConfig:
@@ -178,7 +182,7 @@ def run_case(
     """
     cfg = case_config(config, attitude, base_config)
     p, c, n = cfg.params_array(), cfg.controller_array(), cfg.n_nodes
-    h, integrator, tol = _kernel_settings(cfg)
+    h, integrator, tol = kernel_settings(cfg)
     n_steps = int(round(duration / h))
     if n_steps < 1:
         raise ValueError(f"duration {duration} s is shorter than one step of {h} s")
@@ -253,7 +257,7 @@ def tether_shape(
         start = target
     cfg = case_config("tethered", attitude, base_config).replace(tether={"n_nodes": int(n_nodes)})
     p, c, n = cfg.params_array(), cfg.controller_array(), cfg.n_nodes
-    h, integrator, tol = _kernel_settings(cfg)
+    h, integrator, tol = kernel_settings(cfg)
     n_steps = max(int(round(settle / h)), 1)
     wind = sinusoidal_wind(0.0, mean=(float(wind_speed), 0.0, 0.0))
     state0 = sim.initial_state(np.asarray(start, dtype=float), params=p, n_nodes=n)

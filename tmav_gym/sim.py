@@ -80,16 +80,17 @@ def tether_readout(state, t, p, wind, gusts, n):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def run_baseline(state0, target, t0, h, n_steps, ctrl_every, p, c, wind, gusts, n, integrator, accurate_substeps):
+def run_baseline(state0, target, t0, h, n_steps, ctrl_every, p, c, wind, gusts, n, integrator, accurate_substeps,
+                 record_every=1):
     """Closed loop with the paper's controller, updated every ``ctrl_every`` physics steps.
 
-    Returns per sample k = 0..n_steps (time t0 + k h): states (n_steps+1, len(state)), tether force on
-    the vehicle (n_steps+1, 3) and, per physics step, the force averaged over it (n_steps, 3) by the
-    trapezoidal rule on its ends.
+    Returns samples every ``record_every`` physics steps (time t0 + k h, k = 0, r, 2r, ...):
+    states (K, len(state)) and the tether force on the vehicle (K, 3).
     """
     m = state0.shape[0]
-    states = np.empty((n_steps + 1, m))
-    forces = np.empty((n_steps + 1, 3))
+    n_rec = n_steps // record_every + 1
+    states = np.empty((n_rec, m))
+    forces = np.empty((n_rec, 3))
     states[0] = state0
     f, _, _, _ = tether_readout(state0, t0, p, wind, gusts, n)
     forces[0] = f
@@ -100,9 +101,11 @@ def run_baseline(state0, target, t0, h, n_steps, ctrl_every, p, c, wind, gusts, 
         if k % ctrl_every == 0:
             cmd = saturate_thrust_vector(baseline_command(y, target, c), c)
         y = physics_step(y, cmd, t, h, p, wind, gusts, n, integrator, accurate_substeps)
-        states[k + 1] = y
-        f, _, _, _ = tether_readout(y, t + h, p, wind, gusts, n)
-        forces[k + 1] = f
+        if (k + 1) % record_every == 0:
+            r = (k + 1) // record_every
+            states[r] = y
+            f, _, _, _ = tether_readout(y, t + h, p, wind, gusts, n)
+            forces[r] = f
     return states, forces
 
 

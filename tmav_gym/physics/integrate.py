@@ -381,27 +381,30 @@ def _stretched_ahead(state, dy, h, n, p):
 
 @njit(cache=True, fastmath=FASTMATH)
 def ros2_step(state, wrench, t, h, p, wind, gusts, n):
-    """One ROS2 step of length h (s) under a held wrench.
-
-    Returns the new state (not yet projected) and the local error estimate (same layout).
-    """
+    """One ROS2 step of length h (s) under a held wrench; returns the new state (not yet projected)."""
+    m = state.shape[0]
     ne = n - 1
     axis = np.empty((ne, 3))
     length = np.empty(ne)
     rate = np.empty(ne)
     tension = np.empty(ne)
-    f0 = np.empty_like(state)
+    f0 = np.empty(m)
     rates_into(state, wrench, t, p, wind, gusts, n, f0, axis, length, rate, tension)
+    y1 = np.empty(m)
+    out = np.empty(m)
     if p[P_TETHER_ON] == 0.0:
         # Nothing stiff: ROS2 with J = 0 is Heun's rule.
-        y1 = state + h * f0
+        for j in range(m):
+            y1[j] = state[j] + h * f0[j]
         f1 = rates(y1, wrench, t + h, p, wind, gusts, n)
-        return state + 0.5 * h * (f0 + f1), 0.5 * h * (f1 - f0)
+        for j in range(m):
+            out[j] = state[j] + 0.5 * h * (f0[j] + f1[j])
+        return out
     nb = n - 1
     masses = np.full(nb, node_mass(n, p))
     masses[nb - 1] = p[P_MASS]
     gh = GAMMA * h
-    nodes, vel = tether_arrays(state, n)
+    _, vel = tether_arrays(state, n)
     # Elements made implicit while slack get no negative tension in the geometric stiffness term.
     geo_tension = np.maximum(tension, 0.0)
     active = _stretched(state, n, p) | _stretched_ahead(state, f0, h, n, p)
@@ -409,26 +412,27 @@ def ros2_step(state, wrench, t, h, p, wind, gusts, n):
     pivots_inv, mult, off = factorise(kx, kv, masses, gh)
     rx, rv = _split(f0, n)
     k1 = f0.copy()
-    y1 = state.copy()
     for _ in range(3):
         kpos, kvel = solve_stage(pivots_inv, mult, off, kx, masses, gh, rx, rv)
         _merge(k1, kpos, kvel, n)
-        y1 = state + h * k1
+        for j in range(m):
+            y1[j] = state[j] + h * k1[j]
         grown = _stretched(y1, n, p) & ~active
         if not grown.any():
             break
         active |= grown
         kx, kv = axial_jacobian(axis, length, rate, vel, geo_tension, active, p)
         pivots_inv, mult, off = factorise(kx, kv, masses, gh)
-    f1 = np.empty_like(state)
-    rates_into(y1, wrench, t + h, p, wind, gusts, n, f1, axis, length, rate, tension)
-    r2 = f1 - 2.0 * k1
-    rx2, rv2 = _split(r2, n)
+    k2 = np.empty(m)
+    rates_into(y1, wrench, t + h, p, wind, gusts, n, k2, axis, length, rate, tension)
+    for j in range(m):
+        k2[j] -= 2.0 * k1[j]
+    rx2, rv2 = _split(k2, n)
     kpos, kvel = solve_stage(pivots_inv, mult, off, kx, masses, gh, rx2, rv2)
-    k2 = r2.copy()
     _merge(k2, kpos, kvel, n)
-    # the embedded first-order solution is y0 + h k1; their difference estimates the local error
-    return state + h * (1.5 * k1 + 0.5 * k2), 0.5 * h * (k1 + k2)
+    for j in range(m):
+        out[j] = state[j] + h * (1.5 * k1[j] + 0.5 * k2[j])
+    return out
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -457,8 +461,7 @@ def project(state, n, p):
 @njit(cache=True, fastmath=FASTMATH)
 def step_fixed(state, wrench, t, h, p, wind, gusts, n):
     """Advance by h with one ROS2 step (the fast default)."""
-    y, _ = ros2_step(state, wrench, t, h, p, wind, gusts, n)
-    return project(y, n, p)
+    return project(ros2_step(state, wrench, t, h, p, wind, gusts, n), n, p)
 
 
 @njit(cache=True, fastmath=FASTMATH)
