@@ -127,6 +127,25 @@ class CaseResult:
     attitude: str
     integrator: str
 
+    def _hover_mask(self) -> np.ndarray:
+        w0, w1 = self.hover_window
+        return (self.t >= w0 - 1e-9) & (self.t <= w1 + 1e-9)
+
+    @property
+    def hover_mean_error(self) -> np.ndarray:
+        """Mean of e = r - r_d over the hover window (m): the steady offset (nan if the window is empty)."""
+        m = self._hover_mask()
+        return self.error[m].mean(axis=0) if m.any() else np.full(3, np.nan)
+
+    @property
+    def rms_hover_about_mean(self) -> float:
+        """Eq 26 RMS over the hover window of e minus its mean there: the oscillation alone (m)."""
+        m = self._hover_mask()
+        if not m.any():
+            return float("nan")
+        e = self.error[m] - self.error[m].mean(axis=0)
+        return float(np.sqrt(np.mean(np.sum(e**2, axis=1) / 3.0)))
+
     @property
     def error_eq26(self) -> np.ndarray:
         """E(t) of eq 26 per sample, m."""
@@ -139,6 +158,8 @@ class CaseResult:
             "rms_total": _num(self.rms_total),
             "rms_hover": _num(self.rms_hover),
             "hover_window": [float(self.hover_window[0]), float(self.hover_window[1])],
+            "rms_hover_about_mean": _num(self.rms_hover_about_mean),
+            "hover_mean_error": [_num(float(x)) for x in self.hover_mean_error],
             "climb_settling_time": _num(self.climb_settling_time),
             "final_position": [float(x) for x in self.position[-1]],
             "attitude": self.attitude,
@@ -506,10 +527,16 @@ def format_table(rep: Reproduction) -> str:
                  f"integrator {s.get('integrator')}")
     lines.append(f"RMS of eq 26: total = t in [0, {rep.cases[0].t[-1]:g}] s, hover = t in [{w[0]:g}, {w[1]:g}] s")
     lines.append("")
-    lines.append(f"{'config':<10}{'A [m/s]':>9}{'RMS total [m]':>15}{'RMS hover [m]':>15}{'settled by [s]':>16}")
+    lines.append(f"{'config':<10}{'A [m/s]':>9}{'RMS total [m]':>15}{'RMS hover [m]':>15}"
+                 f"{'hover about mean [m]':>22}{'mean e_z hover [m]':>20}{'settled by [s]':>16}")
     for r in rep.cases:
         lines.append(f"{r.config:<10}{r.wind_amplitude:>9g}{r.rms_total:>15.4f}{r.rms_hover:>15.4f}"
-                     f"{r.climb_settling_time:>16.2f}")
+                     f"{r.rms_hover_about_mean:>22.4f}{r.hover_mean_error[2]:>20.4f}{r.climb_settling_time:>16.2f}")
+    lines.append("  (hover about mean: eq 26 RMS of the error minus its hover-window mean, i.e. the oscillation; "
+                 "settled by: |e_z - e_z(end)| < 2 % of the climb from then on)")
+    if s.get("integrator") == "fixed" and any(r.config == "tethered" for r in rep.cases):
+        lines.append("  note: the fixed step does not resolve the tether's slack/taut snaps; for step-converged "
+                     "tethered values use --config configs/accurate.toml")
     lines.append("")
     lines.append(f"Fig. 5 ({FIG5_NODES} nodes, constant X wind, after {s.get('fig5_settle')} s holding [0,0,10]):")
     lines.append(f"{'wind [m/s]':>11}{'last node z [m]':>17}{'last node x [m]':>17}{'max speed last 1 s':>20}")

@@ -13,9 +13,21 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .control.attitude import attitude_wrench
-from .control.saturated import saturate_thrust_vector, saturated_thrust_vector
-from .physics.integrate import step_fixed, step_substepped, tether_state
+from .control.attitude import _attitude_wrench4, attitude_wrench  # noqa: F401
+from .control.saturated import (  # noqa: F401
+    _saturate3,
+    _saturated_thrust_vector3,
+    saturate_thrust_vector,
+    saturated_thrust_vector,
+)
+from .physics.integrate import (  # noqa: F401
+    _step_fixed_inplace,
+    _step_substepped_inplace,
+    _workspace,
+    step_fixed,
+    step_substepped,
+    tether_state,
+)
 from .physics.params import (
     FASTMATH,
     P_EA,
@@ -30,42 +42,73 @@ from .physics.params import (
     S_VEL,
     state_size,
 )
-from .physics.vehicle import rotation_matrix
+from .physics.vehicle import _rotation9, rotation_matrix  # noqa: F401
 
 INTEGRATOR_FIXED = 0
 INTEGRATOR_ACCURATE = 1
+BATCH_CHUNK = 8  # environments per parallel iteration of advance_batch
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _physics_step_inplace(y, thrust_cmd, t, h, p, wind, gusts, n, integrator, accurate_substeps, ws):
+    """``physics_step`` on y in place, with a ``_workspace`` reused across steps."""
+    f, tau0, tau1, tau2 = _attitude_wrench4(y, thrust_cmd, p)
+    if integrator == INTEGRATOR_ACCURATE:
+        _step_substepped_inplace(y, f, tau0, tau1, tau2, t, h, p, wind, gusts, n, accurate_substeps, ws)
+    else:
+        _step_fixed_inplace(y, f, tau0, tau1, tau2, t, h, p, wind, gusts, n, ws)
 
 
 @njit(cache=True, fastmath=FASTMATH)
 def physics_step(state, thrust_cmd, t, h, p, wind, gusts, n, integrator, accurate_substeps):
     """One physics step of h seconds under a held thrust-vector command; returns the new state."""
     y = state.copy()
-    wrench = attitude_wrench(y, thrust_cmd, p)
-    if integrator == INTEGRATOR_ACCURATE:
-        return step_substepped(y, wrench, t, h, p, wind, gusts, n, accurate_substeps)
-    return step_fixed(y, wrench, t, h, p, wind, gusts, n)
+    _physics_step_inplace(y, thrust_cmd, t, h, p, wind, gusts, n, integrator, accurate_substeps,
+                          _workspace(n, y.shape[0]))
+    return y
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _advance_inplace(y, thrust_cmd, t, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps, ws, cmd):
+    """``advance`` on y in place; ``ws`` a ``_workspace``, ``cmd`` a (3,) scratch for the saturated command."""
+    cmd[0], cmd[1], cmd[2] = _saturate3(thrust_cmd[0], thrust_cmd[1], thrust_cmd[2], c)
+    for k in range(n_substeps):
+        _physics_step_inplace(y, cmd, t + k * h, h, p, wind, gusts, n, integrator, accurate_substeps, ws)
 
 
 @njit(cache=True, fastmath=FASTMATH)
 def advance(state, thrust_cmd, t, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps):
     """A control step: saturate the command (f_min, f_max, phi_max), then ``n_substeps`` physics steps."""
-    cmd = saturate_thrust_vector(thrust_cmd, c)
-    y = state
-    for k in range(n_substeps):
-        y = physics_step(y, cmd, t + k * h, h, p, wind, gusts, n, integrator, accurate_substeps)
+    y = state.copy()
+    _advance_inplace(y, thrust_cmd, t, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps,
+                     _workspace(n, y.shape[0]), np.empty(3))
     return y
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _body_z_vertical(state):
+    return _rotation9(state[S_QUAT], state[S_QUAT + 1], state[S_QUAT + 2], state[S_QUAT + 3])[8]
 
 
 @njit(cache=True, fastmath=FASTMATH)
 def body_z_vertical(state):
     """v_3: vertical component of the body Z axis."""
-    return rotation_matrix(state[S_QUAT:S_QUAT + 4])[2, 2]
+    return _body_z_vertical(state)
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _baseline_command3(state, target, c):
+    """``baseline_command`` as a 3-tuple."""
+    return _saturated_thrust_vector3(state[S_POS], state[S_POS + 1], state[S_POS + 2], state[S_VEL],
+                                     state[S_VEL + 1], state[S_VEL + 2], _body_z_vertical(state), target, c)
 
 
 @njit(cache=True, fastmath=FASTMATH)
 def baseline_command(state, target, c):
     """The paper's controller (eqs 18-25) on the simulator state."""
-    return saturated_thrust_vector(state[S_POS:S_POS + 3], state[S_VEL:S_VEL + 3], body_z_vertical(state), target, c)
+    out = np.empty(3)
+    out[0], out[1], out[2] = _baseline_command3(state, target, c)
+    return out
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -95,12 +138,14 @@ def run_baseline(state0, target, t0, h, n_steps, ctrl_every, p, c, wind, gusts, 
     f, _, _, _ = tether_readout(state0, t0, p, wind, gusts, n)
     forces[0] = f
     y = state0.copy()
+    ws = _workspace(n, m)
     cmd = baseline_command(y, target, c)
     for k in range(n_steps):
         t = t0 + k * h
         if k % ctrl_every == 0:
-            cmd = saturate_thrust_vector(baseline_command(y, target, c), c)
-        y = physics_step(y, cmd, t, h, p, wind, gusts, n, integrator, accurate_substeps)
+            b0, b1, b2 = _baseline_command3(y, target, c)
+            cmd[0], cmd[1], cmd[2] = _saturate3(b0, b1, b2, c)
+        _physics_step_inplace(y, cmd, t, h, p, wind, gusts, n, integrator, accurate_substeps, ws)
         if (k + 1) % record_every == 0:
             r = (k + 1) // record_every
             states[r] = y
@@ -257,8 +302,18 @@ def initial_state(
 def advance_batch(states, thrust_cmds, times, h, n_substeps, p, c, winds, gusts, n, integrator, accurate_substeps):
     """``advance`` for a batch: states (N, m), commands (N, 3), times (N,), winds (N, N_WIND),
     gusts (N, k, 3). One environment per parallel iteration; returns new states (N, m)."""
+    n_env = states.shape[0]
+    m = states.shape[1]
     out = np.empty_like(states)
-    for i in prange(states.shape[0]):
-        out[i] = advance(states[i], thrust_cmds[i], times[i], h, n_substeps, p, c, winds[i], gusts[i], n,
-                         integrator, accurate_substeps)
+    # chunks of a few environments, each with one workspace reused over them
+    n_chunks = (n_env + BATCH_CHUNK - 1) // BATCH_CHUNK
+    for ci in prange(n_chunks):
+        ws = _workspace(n, m)
+        cmd = np.empty(3)
+        for i in range(ci * n_env // n_chunks, (ci + 1) * n_env // n_chunks):
+            y = out[i]
+            for j in range(m):
+                y[j] = states[i, j]
+            _advance_inplace(y, thrust_cmds[i], times[i], h, n_substeps, p, c, winds[i], gusts[i], n, integrator,
+                             accurate_substeps, ws, cmd)
     return out

@@ -30,17 +30,17 @@ from ..physics.params import (
     S_OMEGA,
     S_QUAT,
 )
-from ..physics.vehicle import quaternion_from_matrix, rotation_matrix, rotor_thrusts_for, wrench_from_rotors
+from ..physics.vehicle import _allocated_wrench4, _rotation9, quaternion_from_matrix
 
 
-@njit(cache=True, fastmath=FASTMATH)
-def desired_attitude(thrust_vector, yaw):
-    """R_d whose third column is the unit thrust direction, heading ``yaw`` (rad)."""
-    f = math.sqrt(thrust_vector[0] ** 2 + thrust_vector[1] ** 2 + thrust_vector[2] ** 2)
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _desired_attitude9(f0, f1, f2, yaw):
+    """``desired_attitude`` of the thrust vector (f0, f1, f2) as a row-major 9-tuple (no allocation)."""
+    f = math.sqrt(f0 ** 2 + f1 ** 2 + f2 ** 2)
     if f < 1e-12:
         z0, z1, z2 = 0.0, 0.0, 1.0
     else:
-        z0, z1, z2 = thrust_vector[0] / f, thrust_vector[1] / f, thrust_vector[2] / f
+        z0, z1, z2 = f0 / f, f1 / f, f2 / f
     c0, c1 = math.cos(yaw), math.sin(yaw)
     # b2 = b3 x b1c
     y0, y1, y2 = -z2 * c1, z2 * c0, z0 * c1 - z1 * c0
@@ -49,13 +49,49 @@ def desired_attitude(thrust_vector, yaw):
         y0, y1, y2 = -z2, 0.0, z0
         ny = math.sqrt(y0 * y0 + y2 * y2)
     y0, y1, y2 = y0 / ny, y1 / ny, y2 / ny
+    # columns b1 = b2 x b3, b2, b3
+    return (
+        y1 * z2 - y2 * z1, y0, z0,
+        y2 * z0 - y0 * z2, y1, z1,
+        y0 * z1 - y1 * z0, y2, z2,
+    )
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def desired_attitude(thrust_vector, yaw):
+    """R_d whose third column is the unit thrust direction, heading ``yaw`` (rad)."""
+    r = _desired_attitude9(thrust_vector[0], thrust_vector[1], thrust_vector[2], yaw)
     R = np.empty((3, 3))
-    R[0, 0] = y1 * z2 - y2 * z1  # b1 = b2 x b3
-    R[1, 0] = y2 * z0 - y0 * z2
-    R[2, 0] = y0 * z1 - y1 * z0
-    R[0, 1], R[1, 1], R[2, 1] = y0, y1, y2
-    R[0, 2], R[1, 2], R[2, 2] = z0, z1, z2
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = r[3 * i + j]
     return R
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _attitude_wrench4(state, thrust_vector, p):
+    """``attitude_wrench`` as a 4-tuple (f, tau_1, tau_2, tau_3), without allocating in the usual mode."""
+    t0, t1, t2 = thrust_vector[0], thrust_vector[1], thrust_vector[2]
+    f_cmd = math.sqrt(t0 ** 2 + t1 ** 2 + t2 ** 2)
+    if p[P_ATT_IDEAL] != 0.0:
+        state[S_QUAT:S_QUAT + 4] = quaternion_from_matrix(desired_attitude(thrust_vector, p[P_YAW_CMD]))
+        state[S_OMEGA:S_OMEGA + 3] = 0.0
+        return f_cmd, 0.0, 0.0, 0.0
+    Rd = _desired_attitude9(t0, t1, t2, p[P_YAW_CMD])
+    R = _rotation9(state[S_QUAT], state[S_QUAT + 1], state[S_QUAT + 2], state[S_QUAT + 3])
+    # E = R_d^T R - R^T R_d is skew; e_R = vee(E) / 2
+    E02 = E10 = E21 = 0.0
+    for k in range(3):
+        E21 += Rd[3 * k + 2] * R[3 * k + 1] - R[3 * k + 2] * Rd[3 * k + 1]
+        E02 += Rd[3 * k] * R[3 * k + 2] - R[3 * k] * Rd[3 * k + 2]
+        E10 += Rd[3 * k + 1] * R[3 * k] - R[3 * k + 1] * Rd[3 * k]
+    e_r0, e_r1, e_r2 = 0.5 * E21, 0.5 * E02, 0.5 * E10
+    w0, w1, w2 = state[S_OMEGA], state[S_OMEGA + 1], state[S_OMEGA + 2]
+    h0, h1, h2 = p[P_I1] * w0, p[P_I2] * w1, p[P_I3] * w2
+    tau0 = -p[P_ATT_KR1] * e_r0 - p[P_ATT_KW1] * w0 + (w1 * h2 - w2 * h1)
+    tau1 = -p[P_ATT_KR1 + 1] * e_r1 - p[P_ATT_KW1 + 1] * w1 + (w2 * h0 - w0 * h2)
+    tau2 = -p[P_ATT_KR1 + 2] * e_r2 - p[P_ATT_KW1 + 2] * w2 + (w0 * h1 - w1 * h0)
+    return _allocated_wrench4(f_cmd, tau0, tau1, tau2, p)
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -65,26 +101,7 @@ def attitude_wrench(state, thrust_vector, p):
     In the ideal mode, ``state`` is modified in place (attitude set to R_d, omega to zero) and the
     wrench is the commanded thrust with no torque.
     """
-    f_cmd = math.sqrt(thrust_vector[0] ** 2 + thrust_vector[1] ** 2 + thrust_vector[2] ** 2)
-    Rd = desired_attitude(thrust_vector, p[P_YAW_CMD])
-    wrench = np.zeros(4)
-    if p[P_ATT_IDEAL] != 0.0:
-        state[S_QUAT:S_QUAT + 4] = quaternion_from_matrix(Rd)
-        state[S_OMEGA:S_OMEGA + 3] = 0.0
-        wrench[0] = f_cmd
-        return wrench
-    R = rotation_matrix(state[S_QUAT:S_QUAT + 4])
-    # E = R_d^T R - R^T R_d is skew; e_R = vee(E) / 2
-    E01 = E02 = E10 = E12 = E20 = E21 = 0.0
-    for k in range(3):
-        E21 += Rd[k, 2] * R[k, 1] - R[k, 2] * Rd[k, 1]
-        E02 += Rd[k, 0] * R[k, 2] - R[k, 0] * Rd[k, 2]
-        E10 += Rd[k, 1] * R[k, 0] - R[k, 1] * Rd[k, 0]
-    e_r = (0.5 * E21, 0.5 * E02, 0.5 * E10)
-    w0, w1, w2 = state[S_OMEGA], state[S_OMEGA + 1], state[S_OMEGA + 2]
-    h0, h1, h2 = p[P_I1] * w0, p[P_I2] * w1, p[P_I3] * w2
-    tau = np.empty(3)
-    tau[0] = -p[P_ATT_KR1] * e_r[0] - p[P_ATT_KW1] * w0 + (w1 * h2 - w2 * h1)
-    tau[1] = -p[P_ATT_KR1 + 1] * e_r[1] - p[P_ATT_KW1 + 1] * w1 + (w2 * h0 - w0 * h2)
-    tau[2] = -p[P_ATT_KR1 + 2] * e_r[2] - p[P_ATT_KW1 + 2] * w2 + (w0 * h1 - w1 * h0)
-    return wrench_from_rotors(rotor_thrusts_for(f_cmd, tau, p), p)
+    w0, w1, w2, w3 = _attitude_wrench4(state, thrust_vector, p)
+    wrench = np.empty(4)
+    wrench[0], wrench[1], wrench[2], wrench[3] = w0, w1, w2, w3
+    return wrench

@@ -47,6 +47,26 @@ def gains_from_design(overshoot: float, peak_time_s: float) -> tuple[float, floa
     return wn * wn, 2.0 * zeta * wn
 
 
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _saturated_thrust_vector3(x0, x1, x2, u0, u1, u2, v3, target, c):
+    """``saturated_thrust_vector`` on scalar position x and velocity u, as a 3-tuple."""
+    m, g = c[C_MASS], c[C_GRAVITY]
+    v3 = max(v3, MIN_V3)
+    # eqs 21-22: height
+    alpha3 = m / v3 * (g - c[C_K1] * (x2 - target[2]) - c[C_K2] * u2)
+    f = min(max(alpha3, c[C_F_MIN]), c[C_F_MAX])
+    # eqs 23-24: horizontal position
+    a1 = -m / f * (c[C_K3] * (x0 - target[0]) + c[C_K4] * u0)
+    a2 = -m / f * (c[C_K3] * (x1 - target[1]) + c[C_K4] * u1)
+    norm = math.sqrt(a1 * a1 + a2 * a2)
+    smax = math.sin(c[C_PHI_MAX])
+    if norm > smax:
+        a1 *= smax / norm
+        a2 *= smax / norm
+    # eq 25: v is a unit vector
+    return f * a1, f * a2, f * math.sqrt(max(1.0 - a1 * a1 - a2 * a2, 0.0))
+
+
 @njit(cache=True, fastmath=FASTMATH)
 def saturated_thrust_vector(position, velocity, v3, target, c):
     """Eqs 18-25: the thrust vector f v (N, world) for the current state.
@@ -54,25 +74,26 @@ def saturated_thrust_vector(position, velocity, v3, target, c):
     ``v3`` is the vertical component of the body Z axis now (eq 22 needs it); eq 24 uses the
     thrust magnitude f just computed by eqs 21-22.
     """
-    m, g = c[C_MASS], c[C_GRAVITY]
-    v3 = max(v3, MIN_V3)
-    # eqs 21-22: height
-    alpha3 = m / v3 * (g - c[C_K1] * (position[2] - target[2]) - c[C_K2] * velocity[2])
-    f = min(max(alpha3, c[C_F_MIN]), c[C_F_MAX])
-    # eqs 23-24: horizontal position
-    a1 = -m / f * (c[C_K3] * (position[0] - target[0]) + c[C_K4] * velocity[0])
-    a2 = -m / f * (c[C_K3] * (position[1] - target[1]) + c[C_K4] * velocity[1])
-    norm = math.sqrt(a1 * a1 + a2 * a2)
-    smax = math.sin(c[C_PHI_MAX])
-    if norm > smax:
-        a1 *= smax / norm
-        a2 *= smax / norm
-    # eq 25: v is a unit vector
-    v = np.empty(3)
-    v[0] = a1
-    v[1] = a2
-    v[2] = math.sqrt(max(1.0 - a1 * a1 - a2 * a2, 0.0))
-    return f * v
+    r = _saturated_thrust_vector3(position[0], position[1], position[2], velocity[0], velocity[1], velocity[2], v3,
+                                  target, c)
+    out = np.empty(3)
+    out[0], out[1], out[2] = r
+    return out
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _saturate3(t0, t1, t2, c):
+    """``saturate_thrust_vector`` on scalars, as a 3-tuple."""
+    f = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+    if f < 1e-12:
+        return 0.0, 0.0, c[C_F_MIN]
+    f_sat = min(max(f, c[C_F_MIN]), c[C_F_MAX])
+    horiz = math.sqrt(t0 * t0 + t1 * t1)
+    tilt = math.atan2(horiz, t2)
+    if tilt > c[C_PHI_MAX]:
+        s, co = math.sin(c[C_PHI_MAX]), math.cos(c[C_PHI_MAX])
+        return f_sat * s * t0 / horiz, f_sat * s * t1 / horiz, f_sat * co
+    return f_sat * t0 / f, f_sat * t1 / f, f_sat * t2 / f
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -82,24 +103,7 @@ def saturate_thrust_vector(thrust_vector, c):
     Used on every command a policy gives, so no policy gets more actuator than the baseline. A
     command pointing below the horizon is tipped to the tilt limit on its own azimuth.
     """
-    t0, t1, t2 = thrust_vector[0], thrust_vector[1], thrust_vector[2]
-    f = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+    r = _saturate3(thrust_vector[0], thrust_vector[1], thrust_vector[2], c)
     out = np.empty(3)
-    if f < 1e-12:
-        out[0] = 0.0
-        out[1] = 0.0
-        out[2] = c[C_F_MIN]
-        return out
-    f_sat = min(max(f, c[C_F_MIN]), c[C_F_MAX])
-    horiz = math.sqrt(t0 * t0 + t1 * t1)
-    tilt = math.atan2(horiz, t2)
-    if tilt > c[C_PHI_MAX]:
-        s, co = math.sin(c[C_PHI_MAX]), math.cos(c[C_PHI_MAX])
-        out[0] = f_sat * s * t0 / horiz
-        out[1] = f_sat * s * t1 / horiz
-        out[2] = f_sat * co
-    else:
-        out[0] = f_sat * t0 / f
-        out[1] = f_sat * t1 / f
-        out[2] = f_sat * t2 / f
+    out[0], out[1], out[2] = r
     return out

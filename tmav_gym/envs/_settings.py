@@ -19,6 +19,7 @@ import numpy as np
 from .. import sim
 from ..config import ConfigError, SimConfig, from_dict
 from . import _kernels as K
+from ._start import start_state
 from .wind import make_wind
 
 if sys.version_info >= (3, 11):
@@ -177,6 +178,28 @@ class Settings:
         return self.n_steps * self.ctrl_dt
 
 
+def advance_last_argument(cfg: SimConfig):
+    """The value for ``sim.advance``'s last parameter (the accurate integrator's setting), read
+    from ``cfg.sim`` by the parameter's name; the physics layer has renamed it while this was
+    written (min_substep -> tolerance -> accurate_substeps), so look it up rather than hard-code it."""
+    import inspect
+
+    try:
+        name = list(inspect.signature(sim.advance.py_func).parameters)[-1]
+    except (AttributeError, TypeError, ValueError):  # pragma: no cover
+        name = ""
+    aliases = {
+        "accurate_substeps": ("accurate_substeps", "substeps"),
+        "substeps": ("substeps", "accurate_substeps"),
+        "tolerance": ("tolerance",),
+        "min_substep": ("min_substep",),
+    }
+    for attr in aliases.get(name, (name,)) + ("substeps", "tolerance", "min_substep"):
+        if attr and hasattr(cfg.sim, attr):
+            return getattr(cfg.sim, attr)
+    return 1
+
+
 def _resolve_config(config: Any) -> tuple[SimConfig, dict[str, Any]]:
     if config is None:
         return SimConfig(), {}
@@ -321,8 +344,7 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
         h=h,
         n_substeps=n_sub,
         integrator=sim.INTEGRATOR_ACCURATE if cfg.sim.integrator == "accurate" else sim.INTEGRATOR_FIXED,
-        # last argument of sim.advance: sim.tolerance (was sim.min_substep in earlier versions)
-        min_substep=float(getattr(cfg.sim, "tolerance", getattr(cfg.sim, "min_substep", 0.0))),
+        min_substep=advance_last_argument(cfg),
         ctrl_dt=ctrl_dt,
         n_steps=n_steps,
         target=target,
@@ -376,7 +398,7 @@ def sample_episode(rng: np.random.Generator, s: Settings) -> Episode:
         u = rng.uniform(-1.0, 1.0, size=6)
         pos = start_position(s, u[:3])
         vel = s.start_velocity_noise * u[3:]
-    state = sim.initial_state(pos, vel, params=s.p, n_nodes=s.n)
+    state = start_state(pos, vel, params=s.p, n_nodes=s.n)
     if s.noise_on:
         noise = rng.standard_normal((s.n_steps + 1, s.obs_dim), dtype=np.float32)
     else:

@@ -64,11 +64,20 @@ def _ground_chain_end(H, V0, l_u, w, ea, ne):
 
 @njit(cache=True, error_model="numpy")
 def touchdown_chain(D, Z, L, w, ea, ne):
-    """Newton on (H, V0) for the chain with a flat run on the ground; returns (ok, H, V0)."""
+    """Newton on (H, V0) for the chain with a flat run on the ground; returns (ok, H, V0).
+    Several starting points: j flat elements (V0 = -(j + 1/2) w) and a few horizontal tensions."""
     w_total = w * ne
-    # starting guess: a taut-ish chain (H ~ the weight), V0 from the vertical balance
-    H = max(w_total * D / max(Z, 1e-3), 1e-3 * w_total)
-    V0 = -0.5 * w_total
+    for j in range(ne):
+        for hf in (0.3, 0.03, 3.0):
+            ok, H, V0 = _touchdown_newton(D, Z, L, w, ea, ne, hf * w_total, -(j + 0.5) * w)
+            if ok:
+                return ok, H, V0
+    return False, 0.0, 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _touchdown_newton(D, Z, L, w, ea, ne, H, V0):
+    w_total = w * ne
     x, z, xh, xv, zh, zv = _ground_chain_end(H, V0, L / ne, w, ea, ne)
     res = math.hypot(x - D, z - Z)
     for _ in range(300):
@@ -144,7 +153,7 @@ def drape_nodes(top: np.ndarray, L: float, w: float, ea: float, ne: int) -> np.n
     m_h, zs, z_low = best
     if z_low > l_u:  # the element below the lowest hanging node would be taut: not this regime
         return None
-    g = n_int - m_h  # interior nodes on the ground; the touchdown node is the one below the hang
+    g = n_int - m_h  # interior nodes on the ground, node g (from the anchor) is the touchdown node
     out = np.zeros((n_int, 3))
     for k in range(m_h):  # node index counted from the anchor: vehicle side first
         i = n_int - 1 - k
@@ -153,18 +162,24 @@ def drape_nodes(top: np.ndarray, L: float, w: float, ea: float, ne: int) -> np.n
         if math.hypot(D, z_low) > l_u:
             return None
         return out
-    # ground run: g elements from the anchor (node 0) to the touchdown node (node g, below the hang)
-    S = 0.98 * g * l_u  # arc length, so that every chord is below l_u (slack)
-    if D >= S:
-        if D > g * l_u:
-            return None
+    # touchdown node G on the ground within one (slack) element of the lowest hanging node; the
+    # g ground elements from the anchor to G are slack too
+    r_t = math.sqrt(max(l_u * l_u - z_low * z_low, 0.0))  # horizontal reach of the touchdown element
+    S = 0.98 * g * l_u
+    if D <= g * l_u * (1.0 - 1e-6):
+        dG = D  # G right below the hang
+    elif D <= (1.0 - 1e-6) * (g * l_u + r_t):
+        dG = (1.0 - 1e-6) * g * l_u  # the ground run straight out, G short of the hang
+    else:
+        return None
+    if dG >= S:  # straight ground run, every chord dG / g < l_u
         for i in range(1, g + 1):
             f = i / g
-            out[i - 1] = (f * D * ex, f * D * ey, 0.0)
+            out[i - 1] = (f * dG * ex, f * dG * ey, 0.0)
         return out
-    # circular arc in the ground plane through the anchor and (D, 0) with arc length S, bulging to
-    # the left of e_h: chord D = 2 R sin(theta), arc S = 2 R theta -> sin(theta)/theta = D / S
-    ratio = D / S
+    # circular arc in the ground plane through the anchor and G with arc length S:
+    # chord dG = 2 R sin(theta), arc S = 2 R theta -> sin(theta) / theta = dG / S
+    ratio = dG / S
     lo, hi = 1e-12, math.pi
     for _ in range(200):
         mid = 0.5 * (lo + hi)
@@ -174,26 +189,67 @@ def drape_nodes(top: np.ndarray, L: float, w: float, ea: float, ne: int) -> np.n
             hi = mid
     theta = 0.5 * (lo + hi)
     R = S / (2.0 * theta)
-    # centre at (D/2, R cos(theta)) in (along e_h, left of e_h) coordinates; counter-clockwise
-    # from the anchor (angle 3 pi/2 - theta) to (D, 0) (angle 3 pi/2 + theta) through the bottom
-    cx, cy = 0.5 * D, R * math.cos(theta)
+    # centre at (dG/2, R cos(theta)) in (along e_h, left of e_h) coordinates; counter-clockwise
+    # from the anchor (angle 3 pi/2 - theta) to G (angle 3 pi/2 + theta) through the bottom
+    cx, cy = 0.5 * dG, R * math.cos(theta)
     a0 = math.atan2(0.0 - cy, 0.0 - cx)
     for i in range(1, g + 1):
         a = a0 + 2.0 * theta * i / g
         u = cx + R * math.cos(a)
         v = cy + R * math.sin(a)
         out[i - 1] = (u * ex - v * ey, u * ey + v * ex, 0.0)
-    out[g - 1] = (D * ex, D * ey, 0.0)  # the touchdown node exactly below the hang
+    out[g - 1] = (dG * ex, dG * ey, 0.0)
     return out
 
 
-def _valid_catenary(nodes: np.ndarray) -> bool:
-    """sim.static_chain's result is its free catenary iff no node was clamped to the ground."""
-    return bool(np.all(nodes[:, 2] > 0.0))
+@njit(cache=True, error_model="numpy")
+def static_residual(interior, top, L, w, ea):
+    """Largest unbalanced force (N) on an interior node of the chain at rest in still air
+    (tension-only elements, each node's weight w, a node on the ground may only press on it)."""
+    n_int = interior.shape[0]
+    n = n_int + 2
+    ne = n - 1
+    l_u = L / ne
+    pts = np.zeros((n, 3))
+    pts[1:n - 1] = interior
+    pts[n - 1] = top
+    f = np.zeros((n, 3))
+    for e in range(ne):
+        d0 = pts[e + 1, 0] - pts[e, 0]
+        d1 = pts[e + 1, 1] - pts[e, 1]
+        d2 = pts[e + 1, 2] - pts[e, 2]
+        length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        if length > l_u:
+            t = ea * (length - l_u) / l_u / length
+            f[e, 0] += t * d0
+            f[e, 1] += t * d1
+            f[e, 2] += t * d2
+            f[e + 1, 0] -= t * d0
+            f[e + 1, 1] -= t * d1
+            f[e + 1, 2] -= t * d2
+    worst = 0.0
+    for i in range(1, n - 1):
+        fz = f[i, 2] - w
+        if pts[i, 2] <= 1e-12:
+            r = max(abs(f[i, 0]), abs(f[i, 1]), max(fz, 0.0))
+        else:
+            r = max(abs(f[i, 0]), abs(f[i, 1]), abs(fz))
+        if pts[i, 2] < -1e-12 or not math.isfinite(r):
+            r = math.inf
+        worst = max(worst, r)
+    return worst
+
+
+RESIDUAL_TOL = 1e-4  # N, vs a node weight of 0.34 N (9 nodes, Table 2)
 
 
 def start_state(position, velocity, *, params: np.ndarray, n_nodes: int) -> np.ndarray:
-    """``sim.initial_state`` with the tether in a static equilibrium that may rest on the ground."""
+    """``sim.initial_state`` with the tether in a static equilibrium that may rest on the ground.
+
+    ``sim.initial_state``'s shape is kept when it is an equilibrium (unbalanced force below
+    ``RESIDUAL_TOL``); otherwise the touchdown, then the drape shape; failing all, the candidate
+    with the smallest unbalanced force.
+    """
     y = sim.initial_state(position, velocity, params=params, n_nodes=n_nodes)
     p = params
     if n_nodes <= 2 or p[P_TETHER_ON] == 0.0 or p[P_GROUND_ON] == 0.0 or p[P_TENSION_ONLY] == 0.0:
@@ -202,26 +258,32 @@ def start_state(position, velocity, *, params: np.ndarray, n_nodes: int) -> np.n
     if math.hypot(top[0], top[1]) < 1e-6 and top[2] < 1e-6:
         return y  # the paper's take-off: the coil on the ground
     n_int = n_nodes - 2
-    nodes = y[S_NODES:S_NODES + 3 * n_int].reshape(n_int, 3)
     L = p[P_TETHER_LENGTH]
-    if math.sqrt(float(top @ top)) >= L or _valid_catenary(nodes):
-        return y
     ne = n_nodes - 1
     l_u = L / ne
     w = p[P_LINEAR_DENSITY] * l_u * p[P_GRAVITY]
     ea = p[P_EA]
+    nodes = y[S_NODES:S_NODES + 3 * n_int].reshape(n_int, 3)
+    best_res = static_residual(nodes, top, L, w, ea)
+    if best_res < RESIDUAL_TOL:
+        return y
+    best = None
     D = math.hypot(top[0], top[1])
     ex, ey = (top[0] / D, top[1] / D) if D > 1e-9 else (1.0, 0.0)
-    new = None
+    cands = []
     if D > 1e-6:
         ok, H, V0 = touchdown_chain(D, float(top[2]), L, w, ea, ne)
         if ok:
-            cand = touchdown_nodes(H, V0, ex, ey, l_u, w, ea, ne)
-            if np.all(cand[:, 2] >= 0.0):
-                new = cand
-    if new is None:
-        new = drape_nodes(top, L, w, ea, ne)
-    if new is None:  # nothing fits (should not happen for |r| < L): keep the simulator's shape
-        return y
-    y[S_NODES:S_NODES + 3 * n_int] = new.ravel()
+            cands.append(touchdown_nodes(H, V0, ex, ey, l_u, w, ea, ne))
+    drape = drape_nodes(top, L, w, ea, ne)
+    if drape is not None:
+        cands.append(drape)
+    for cand in cands:
+        r = static_residual(cand, top, L, w, ea)
+        if r < best_res:
+            best, best_res = cand, r
+            if r < RESIDUAL_TOL:
+                break
+    if best is not None:
+        y[S_NODES:S_NODES + 3 * n_int] = best.ravel()
     return y

@@ -202,6 +202,7 @@ class TetheredHoverEnv(gym.Env):
         high32 = s.obs_high.astype(np.float32)
         self.observation_space = spaces.Box(-high32, high32, dtype=np.float32)
         self._zeros3 = np.zeros(3)
+        self._tethered = bool(s.cfg.tethered)
         self._state: np.ndarray | None = None
         self._episode: Episode | None = None
         self._step = 0
@@ -286,61 +287,76 @@ class TetheredHoverEnv(gym.Env):
                                     self._zeros3, self._zeros3, self._zeros3, ep.noise[0], s.noise_std,
                                     s.obs_high, s.e, ep.armed, s.n_steps)
         rec[K.R_THRUST:K.R_THRUST + 3] = 0.0
-        return obs, self._info(rec, nodes, 0.0)
+        return obs, self._info(rec, rec.tolist(), nodes, 0.0)
 
     def step(self, action):
         if self._state is None:
             raise gym.error.ResetNeeded("TetheredHover: call reset() before step()")
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (3,):
-            if a.size != 3:
-                raise ValueError(f"TetheredHover: action must have 3 entries, got shape {a.shape}")
-            a = a.reshape(3)
-        if np.isnan(a).any():
+        a = action
+        if type(a) is not np.ndarray or a.shape != (3,) or a.dtype.kind != "f":
+            a = np.asarray(action, dtype=np.float64)
+            if a.shape != (3,):
+                if a.size != 3:
+                    raise ValueError(f"TetheredHover: action must have 3 entries, got shape {a.shape}")
+                a = a.reshape(3)
+        s = self._s
+        ep = self._episode
+        k = self._step
+        k1 = k + 1
+        noise = ep.noise[k1] if s.noise_on and k1 < ep.noise.shape[0] else ep.noise[0]
+        remaining = s.n_steps - k1 if k1 < s.n_steps else 0
+        try:
+            ok, obs, rec, nodes, new, a_clip, _ = K.step_single(
+                a, self._state, k, s.ctrl_dt, s.h, s.n_substeps, s.p, s.c, ep.wind, ep.gusts, s.n, s.integrator,
+                s.min_substep, s.target, self._prev_action, noise, s.noise_std, s.obs_high, s.e, self._armed,
+                remaining)
+        except _PHYSICS_ERRORS:
+            ok, obs, rec, nodes, new, a_clip = self._step_guarded(a, k, noise, remaining)
+        if not ok:
             raise ValueError(f"TetheredHover: action contains NaN: {action!r}")
+        self._state = new
+        self._prev_action = a_clip
+        self._step = k1
+        v = rec.tolist()
+        self._armed = v[K.R_ARMED] != 0.0
+        self._err2_sum += v[K.R_ERR2]
+        terminated = v[K.R_TERMINATED] != 0.0
+        truncated = k1 >= s.n_steps
+        info = self._info(rec, v, nodes, k1 * s.ctrl_dt)
+        info["action"] = a_clip
+        info["reward_rms"] = v[K.R_REW_RMS]
+        info["reward_action_rate"] = v[K.R_REW_RATE]
+        info["reward_tilt"] = v[K.R_REW_TILT]
+        info["reward_termination"] = v[K.R_REW_TERM]
+        if terminated or truncated:
+            info["episode_rms_error"] = math.sqrt(self._err2_sum / k1)
+        return obs, v[K.R_REWARD], terminated, truncated, info
+
+    def _step_guarded(self, a, k, noise, remaining):
+        """The step in three calls, each guarded (an arithmetic error inside the kernels)."""
         s = self._s
         ep = self._episode
         prev = self._state
-        k = self._step
-        a_clip, cmd = K.prepare(a, prev, s.target, s.c, s.e)
+        if np.isnan(np.asarray(a, dtype=np.float64)).any():
+            return False, None, None, None, prev, None
+        a_clip, cmd = K.prepare(np.asarray(a, dtype=np.float64), prev, s.target, s.c, s.e)
         try:
             new = sim.advance(prev, cmd, k * s.ctrl_dt, s.h, s.n_substeps, s.p, s.c, ep.wind, ep.gusts, s.n,
                               s.integrator, s.min_substep)
         except _PHYSICS_ERRORS:
             new = np.full_like(prev, np.nan)
-        k1 = k + 1
-        t1 = k1 * s.ctrl_dt
-        noise = ep.noise[k1] if s.noise_on and k1 < ep.noise.shape[0] else ep.noise[0]
-        remaining = max(s.n_steps - k1, 0)
+        args = (prev, (k + 1) * s.ctrl_dt, s.p, s.c, ep.wind, ep.gusts, s.n, s.target, a_clip, self._prev_action, cmd,
+                noise, s.noise_std, s.obs_high, s.e, self._armed, remaining)
         try:
-            obs, rec, nodes = K.observe(new, prev, t1, s.p, s.c, ep.wind, ep.gusts, s.n, s.target, a_clip,
-                                        self._prev_action, cmd, noise, s.noise_std, s.obs_high, s.e, self._armed,
-                                        remaining)
+            obs, rec, nodes = K.observe(new, *args)
         except _PHYSICS_ERRORS:
             new = np.full_like(prev, np.nan)
-            obs, rec, nodes = K.observe(new, prev, t1, s.p, s.c, ep.wind, ep.gusts, s.n, s.target, a_clip,
-                                        self._prev_action, cmd, noise, s.noise_std, s.obs_high, s.e, self._armed,
-                                        remaining)
+            obs, rec, nodes = K.observe(new, *args)
         if rec[K.R_NONFINITE] != 0.0:
             new = prev
-        self._state = new
-        self._prev_action = a_clip
-        self._step = k1
-        self._armed = rec[K.R_ARMED] != 0.0
-        self._err2_sum += rec[K.R_ERR2]
-        terminated = rec[K.R_TERMINATED] != 0.0
-        truncated = k1 >= s.n_steps
-        info = self._info(rec, nodes, t1)
-        info["action"] = a_clip
-        info["reward_rms"] = float(rec[K.R_REW_RMS])
-        info["reward_action_rate"] = float(rec[K.R_REW_RATE])
-        info["reward_tilt"] = float(rec[K.R_REW_TILT])
-        info["reward_termination"] = float(rec[K.R_REW_TERM])
-        if terminated or truncated:
-            info["episode_rms_error"] = math.sqrt(self._err2_sum / k1)
-        return obs, float(rec[K.R_REWARD]), bool(terminated), bool(truncated), info
+        return True, obs, rec, nodes, new, a_clip
 
-    def _info(self, rec: np.ndarray, nodes: np.ndarray, t: float) -> dict[str, Any]:
+    def _info(self, rec: np.ndarray, v: list, nodes: np.ndarray, t: float) -> dict[str, Any]:
         return {
             "time": t,
             "position": rec[K.R_POS:K.R_POS + 3],
@@ -349,17 +365,17 @@ class TetheredHoverEnv(gym.Env):
             "angular_velocity": rec[K.R_OMEGA:K.R_OMEGA + 3],
             "target": self._s.target.copy(),
             "position_error": rec[K.R_ERR:K.R_ERR + 3],
-            "rms_error": float(rec[K.R_RMS]),
-            "tilt": float(rec[K.R_TILT]),
-            "tether_tension": float(rec[K.R_TENSION]),
-            "anchor_tension": float(rec[K.R_ANCHOR]),
+            "rms_error": v[K.R_RMS],
+            "tilt": v[K.R_TILT],
+            "tether_tension": v[K.R_TENSION],
+            "anchor_tension": v[K.R_ANCHOR],
             "tether_force": rec[K.R_FORCE:K.R_FORCE + 3],
-            "tether_nodes": nodes if self._s.cfg.tethered else None,
+            "tether_nodes": nodes if self._tethered else None,
             "wind": rec[K.R_WIND:K.R_WIND + 3],
             "thrust_vector": rec[K.R_THRUST:K.R_THRUST + 3],
-            "crashed": rec[K.R_CRASHED] != 0.0,
-            "out_of_bounds": rec[K.R_OUT_OF_BOUNDS] != 0.0,
-            "nonfinite": rec[K.R_NONFINITE] != 0.0,
+            "crashed": v[K.R_CRASHED] != 0.0,
+            "out_of_bounds": v[K.R_OUT_OF_BOUNDS] != 0.0,
+            "nonfinite": v[K.R_NONFINITE] != 0.0,
         }
 
     def render(self):

@@ -51,6 +51,7 @@ from .params import (
 )
 from .tether import (
     MIN_LENGTH,
+    _element_jacobian_into,
     axial_force,
     axial_jacobian,
     drag_on_element,
@@ -60,8 +61,8 @@ from .tether import (
     node_mass,
     tether_tension,
 )
-from .vehicle import angular_acceleration, frame_drag, quaternion_rate
-from .wind import wind_velocity
+from .vehicle import _angular_acceleration3, _frame_drag3, _quaternion_rate4
+from .wind import _wind_velocity3, wind_velocity
 
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 
@@ -95,26 +96,20 @@ def tether_state(state, t, p, wind, gusts, n):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def rates_into(state, wrench, t, p, wind, gusts, n, dy, axis, length, rate, tension):
-    """F(state) into ``dy``: the time derivative of the whole state under a held wrench [f, tau_1..3].
-
-    Eq 6 for the vehicle: m r_ddot = f v + m g + D + F_t (F_t by eq 17); eqs 1-5 for its attitude;
-    eq 16 for the interior nodes, with eqs 8-13 per element. ``n`` is the node count (2 in free
-    flight, where the tether is ignored). Also fills the per-element axis, stretched length,
-    elongation rate and axial force, which the implicit step reuses for its Jacobian.
-    """
+def _rates_core(state, f_thrust, tau0, tau1, tau2, t, p, wind, gusts, n, dy, axis, length, rate, tension):
+    """``rates_into`` with the wrench as scalars (the hot path; no allocation)."""
     m = p[P_MASS]
     g = p[P_GRAVITY]
-    air = wind_velocity(t, wind, gusts)
+    air0, air1, air2 = _wind_velocity3(t, wind, gusts)
     q0, q1, q2, q3 = state[S_QUAT], state[S_QUAT + 1], state[S_QUAT + 2], state[S_QUAT + 3]
     # body Z axis in S_R (third column of the rotation matrix): the thrust direction v
     v0 = 2.0 * (q1 * q3 + q0 * q2)
     v1 = 2.0 * (q2 * q3 - q0 * q1)
     v2 = 1.0 - 2.0 * (q1 * q1 + q2 * q2)
-    dv = frame_drag(state[S_VEL:S_VEL + 3], air, p)
-    fx = wrench[0] * v0 + dv[0]
-    fy = wrench[0] * v1 + dv[1]
-    fz = wrench[0] * v2 + dv[2] - m * g
+    dv0, dv1, dv2 = _frame_drag3(state[S_VEL], state[S_VEL + 1], state[S_VEL + 2], air0, air1, air2, p)
+    fx = f_thrust * v0 + dv0
+    fy = f_thrust * v1 + dv1
+    fz = f_thrust * v2 + dv2 - m * g
     nf = n - 2
     iv = S_NODES + 3 * nf  # first interior node velocity
     for j in range(S_NODES, state.shape[0]):
@@ -152,7 +147,7 @@ def rates_into(state, wrench, t, p, wind, gusts, n, dy, axis, length, rate, tens
             T = axial_force(l, lr, l_u, ea, d, tension_only)
             tension[e] = T
             D0, D1, D2 = drag_on_element(
-                air[0] - 0.5 * (avx + bvx), air[1] - 0.5 * (avy + bvy), air[2] - 0.5 * (avz + bvz), t0, t1, t2, kd
+                air0 - 0.5 * (avx + bvx), air1 - 0.5 * (avy + bvy), air2 - 0.5 * (avz + bvz), t0, t1, t2, kd
             )
             # eq 16: +T t on node a, -T t on node b, half of drag and weight to each end
             ga0 = T * t0 + 0.5 * D0
@@ -186,8 +181,24 @@ def rates_into(state, wrench, t, p, wind, gusts, n, dy, axis, length, rate, tens
     dy[S_VEL] = fx / m
     dy[S_VEL + 1] = fy / m
     dy[S_VEL + 2] = fz / m
-    dy[S_QUAT:S_QUAT + 4] = quaternion_rate(state[S_QUAT:S_QUAT + 4], state[S_OMEGA:S_OMEGA + 3])
-    dy[S_OMEGA:S_OMEGA + 3] = angular_acceleration(state[S_OMEGA:S_OMEGA + 3], wrench[1:4], p)
+    w0, w1, w2 = state[S_OMEGA], state[S_OMEGA + 1], state[S_OMEGA + 2]
+    dq0, dq1, dq2, dq3 = _quaternion_rate4(q0, q1, q2, q3, w0, w1, w2)
+    dy[S_QUAT], dy[S_QUAT + 1], dy[S_QUAT + 2], dy[S_QUAT + 3] = dq0, dq1, dq2, dq3
+    dw0, dw1, dw2 = _angular_acceleration3(w0, w1, w2, tau0, tau1, tau2, p)
+    dy[S_OMEGA], dy[S_OMEGA + 1], dy[S_OMEGA + 2] = dw0, dw1, dw2
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def rates_into(state, wrench, t, p, wind, gusts, n, dy, axis, length, rate, tension):
+    """F(state) into ``dy``: the time derivative of the whole state under a held wrench [f, tau_1..3].
+
+    Eq 6 for the vehicle: m r_ddot = f v + m g + D + F_t (F_t by eq 17); eqs 1-5 for its attitude;
+    eq 16 for the interior nodes, with eqs 8-13 per element. ``n`` is the node count (2 in free
+    flight, where the tether is ignored). Also fills the per-element axis, stretched length,
+    elongation rate and axial force, which the implicit step reuses for its Jacobian.
+    """
+    _rates_core(state, wrench[0], wrench[1], wrench[2], wrench[3], t, p, wind, gusts, n, dy, axis, length, rate,
+                tension)
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -199,10 +210,9 @@ def rates(state, wrench, t, p, wind, gusts, n):
     return dy
 
 
-@njit(cache=True, fastmath=FASTMATH)
-def inv3(a):
-    """Inverse of a 3x3 matrix by cofactors."""
-    out = np.empty((3, 3))
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def inv3(a, out):
+    """out = inverse of the 3x3 matrix a, by cofactors."""
     c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
     c01 = a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2]
     c02 = a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]
@@ -217,7 +227,6 @@ def inv3(a):
     out[0, 2] = (a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]) * inv_det
     out[1, 2] = (a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]) * inv_det
     out[2, 2] = (a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]) * inv_det
-    return out
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
@@ -228,11 +237,35 @@ def _mm3(a, b, out):
             out[i, j] = a[i, 0] * b[0, j] + a[i, 1] * b[1, j] + a[i, 2] * b[2, j]
 
 
-@njit(cache=True, fastmath=FASTMATH, inline="always")
-def _mv3_sub(a, x, out):
-    """out -= a x for a 3x3 block and a 3-vector."""
-    for i in range(3):
-        out[i] -= a[i, 0] * x[0] + a[i, 1] * x[1] + a[i, 2] * x[2]
+@njit(cache=True, fastmath=FASTMATH)
+def _factorise_into(kx, kv, masses, gh, diag, off, pivots_inv, mult, tmp):
+    """``factorise`` into preallocated (nb, 3, 3) blocks ``diag``, ``off``, ``pivots_inv``, ``mult`` and a
+    (3, 3) scratch block ``tmp``."""
+    nb = masses.shape[0]
+    ne = kx.shape[0]
+    for b in range(nb):
+        for i in range(3):
+            for j in range(3):
+                diag[b, i, j] = masses[b] if i == j else 0.0
+                off[b, i, j] = 0.0
+                mult[b, i, j] = 0.0
+    gh2 = gh * gh
+    for e in range(ne):
+        for i in range(3):
+            for j in range(3):
+                blk = -gh * kv[e, i, j] - gh2 * kx[e, i, j]
+                diag[e, i, j] += blk
+                if e >= 1:
+                    diag[e - 1, i, j] += blk
+                    off[e, i, j] = -blk
+    inv3(diag[0], pivots_inv[0])
+    for b in range(1, nb):
+        _mm3(off[b], pivots_inv[b - 1], mult[b])
+        _mm3(mult[b], off[b], tmp)
+        for i in range(3):
+            for j in range(3):
+                tmp[i, j] = diag[b, i, j] - tmp[i, j]
+        inv3(tmp, pivots_inv[b])
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -243,83 +276,112 @@ def factorise(kx, kv, masses, gh):
     joins the fixed anchor to block 0). Returns the inverted pivots and the elimination multipliers.
     """
     nb = masses.shape[0]
-    ne = kx.shape[0]
-    diag = np.zeros((nb, 3, 3))
-    off = np.zeros((nb, 3, 3))  # off[b]: coupling of blocks b-1 and b (b >= 1)
-    for b in range(nb):
-        for k in range(3):
-            diag[b, k, k] = masses[b]
-    gh2 = gh * gh
-    for e in range(ne):
-        for i in range(3):
-            for j in range(3):
-                blk = -gh * kv[e, i, j] - gh2 * kx[e, i, j]
-                diag[e, i, j] += blk
-                if e >= 1:
-                    diag[e - 1, i, j] += blk
-                    off[e, i, j] = -blk
+    diag = np.empty((nb, 3, 3))
+    off = np.empty((nb, 3, 3))  # off[b]: coupling of blocks b-1 and b (b >= 1)
     pivots_inv = np.empty((nb, 3, 3))
-    mult = np.zeros((nb, 3, 3))
-    tmp = np.empty((3, 3))
-    pivots_inv[0] = inv3(diag[0])
-    for b in range(1, nb):
-        _mm3(off[b], pivots_inv[b - 1], mult[b])
-        _mm3(mult[b], off[b], tmp)
-        for i in range(3):
-            for j in range(3):
-                tmp[i, j] = diag[b, i, j] - tmp[i, j]
-        pivots_inv[b] = inv3(tmp)
+    mult = np.empty((nb, 3, 3))
+    _factorise_into(kx, kv, masses, gh, diag, off, pivots_inv, mult, np.empty((3, 3)))
     return pivots_inv, mult, off
 
 
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _block_pos(b, nf):
+    """Index in the state vector of translational block b's position (interior nodes, then the vehicle)."""
+    return S_NODES + 3 * b if b < nf else S_POS
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _block_vel(b, nf):
+    """Index in the state vector of translational block b's velocity."""
+    return S_NODES + 3 * nf + 3 * b if b < nf else S_VEL
+
+
 @njit(cache=True, fastmath=FASTMATH)
-def solve_stage(pivots_inv, mult, off, kx, masses, gh, rx, rv):
-    """Solve (I - gh J) [kx; kv] = [rx; rv] for the (nb, 3) translational blocks."""
+def _solve_stage_flat(pivots_inv, mult, off, kx, masses, gh, r, k, n):
+    """``solve_stage`` on state-layout vectors: the translational blocks of ``r`` (a state derivative)
+    in, those of ``k`` out; the other entries of ``k`` are left alone. ``k`` may be ``r``."""
     nb = masses.shape[0]
     ne = kx.shape[0]
-    rhs = np.empty((nb, 3))
+    nf = n - 2
+    # the right-hand side is eliminated in place in k's velocity slots and becomes the solution
     for b in range(nb):
-        for k in range(3):
-            rhs[b, k] = masses[b] * rv[b, k]
+        iv = _block_vel(b, nf)
+        for c in range(3):
+            k[iv + c] = masses[b] * r[iv + c]
     # + gh Kx rx, element by element (the anchor's rx is zero)
-    diff = np.empty(3)
     for e in range(ne):
-        for k in range(3):
-            diff[k] = -gh * (rx[e, k] - (rx[e - 1, k] if e >= 1 else 0.0))
-        _mv3_sub(kx[e], diff, rhs[e])  # rhs[e] += gh Kx (rx_e - rx_{e-1})
-        if e >= 1:
-            for k in range(3):
-                diff[k] = -diff[k]
-            _mv3_sub(kx[e], diff, rhs[e - 1])
-    for b in range(1, nb):
-        _mv3_sub(mult[b], rhs[b - 1], rhs[b])
-    kvel = np.empty((nb, 3))
-    acc = np.empty(3)
-    for b in range(nb - 1, -1, -1):
-        for k in range(3):
-            acc[k] = rhs[b, k]
-        if b < nb - 1:
-            _mv3_sub(off[b + 1], kvel[b + 1], acc)
+        ip = _block_pos(e, nf)
+        iq = _block_pos(e - 1, nf) if e >= 1 else 0
+        d0 = r[ip] - (r[iq] if e >= 1 else 0.0)
+        d1 = r[ip + 1] - (r[iq + 1] if e >= 1 else 0.0)
+        d2 = r[ip + 2] - (r[iq + 2] if e >= 1 else 0.0)
+        ie = _block_vel(e, nf)
+        ia = _block_vel(e - 1, nf) if e >= 1 else 0
         for i in range(3):
-            kvel[b, i] = pivots_inv[b, i, 0] * acc[0] + pivots_inv[b, i, 1] * acc[1] + pivots_inv[b, i, 2] * acc[2]
-    kpos = rx + gh * kvel
-    return kpos, kvel
+            c = gh * (kx[e, i, 0] * d0 + kx[e, i, 1] * d1 + kx[e, i, 2] * d2)
+            k[ie + i] += c
+            if e >= 1:
+                k[ia + i] -= c
+    for b in range(1, nb):
+        ib = _block_vel(b, nf)
+        ia = _block_vel(b - 1, nf)
+        x0, x1, x2 = k[ia], k[ia + 1], k[ia + 2]
+        for i in range(3):
+            k[ib + i] -= mult[b, i, 0] * x0 + mult[b, i, 1] * x1 + mult[b, i, 2] * x2
+    for b in range(nb - 1, -1, -1):
+        ib = _block_vel(b, nf)
+        a0, a1, a2 = k[ib], k[ib + 1], k[ib + 2]
+        if b < nb - 1:
+            ic = _block_vel(b + 1, nf)
+            for i in range(3):
+                c = off[b + 1, i, 0] * k[ic] + off[b + 1, i, 1] * k[ic + 1] + off[b + 1, i, 2] * k[ic + 2]
+                if i == 0:
+                    a0 -= c
+                elif i == 1:
+                    a1 -= c
+                else:
+                    a2 -= c
+        for i in range(3):
+            k[ib + i] = pivots_inv[b, i, 0] * a0 + pivots_inv[b, i, 1] * a1 + pivots_inv[b, i, 2] * a2
+    for b in range(nb):
+        ip = _block_pos(b, nf)
+        iv = _block_vel(b, nf)
+        for c in range(3):
+            k[ip + c] = r[ip + c] + gh * k[iv + c]
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def solve_stage(pivots_inv, mult, off, kx, masses, gh, rx, rv, kpos, kvel):
+    """Solve (I - gh J) [kpos; kvel] = [rx; rv] for the (nb, 3) translational blocks (in place)."""
+    n = masses.shape[0] + 1
+    size = S_NODES + 6 * (n - 2)
+    r = np.zeros(size)
+    _merge(r, rx, rv, n)
+    k = np.zeros(size)
+    _solve_stage_flat(pivots_inv, mult, off, kx, masses, gh, r, k, n)
+    _split_into(k, n, kpos, kvel)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _split_into(dy, n, rx, rv):
+    """Translational blocks (nb, 3) of a state derivative into rx, rv: interior nodes then the vehicle."""
+    nb = n - 1
+    nf = n - 2
+    for b in range(nb):
+        ip = _block_pos(b, nf)
+        iv = _block_vel(b, nf)
+        for k in range(3):
+            rx[b, k] = dy[ip + k]
+            rv[b, k] = dy[iv + k]
 
 
 @njit(cache=True, fastmath=FASTMATH)
 def _split(dy, n):
     """Translational blocks (nb, 3) of a state derivative: interior nodes then the vehicle."""
     nb = n - 1
-    nf = n - 2
     rx = np.empty((nb, 3))
     rv = np.empty((nb, 3))
-    for i in range(nf):
-        for k in range(3):
-            rx[i, k] = dy[S_NODES + 3 * i + k]
-            rv[i, k] = dy[S_NODES + 3 * nf + 3 * i + k]
-    for k in range(3):
-        rx[nb - 1, k] = dy[S_POS + k]
-        rv[nb - 1, k] = dy[S_VEL + k]
+    _split_into(dy, n, rx, rv)
     return rx, rv
 
 
@@ -327,111 +389,159 @@ def _split(dy, n):
 def _merge(out, kpos, kvel, n):
     nb = n - 1
     nf = n - 2
-    for i in range(nf):
+    for b in range(nb):
+        ip = _block_pos(b, nf)
+        iv = _block_vel(b, nf)
         for k in range(3):
-            out[S_NODES + 3 * i + k] = kpos[i, k]
-            out[S_NODES + 3 * nf + 3 * i + k] = kvel[i, k]
-    for k in range(3):
-        out[S_POS + k] = kpos[nb - 1, k]
-        out[S_VEL + k] = kvel[nb - 1, k]
+            out[ip + k] = kpos[b, k]
+            out[iv + k] = kvel[b, k]
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _mark_stretched(state, dy, h, ahead, n, p, active):
+    """Set ``active[e]`` for every element stretched (its axial law active) at the state, or with
+    ``ahead`` at the explicit prediction state + h dy (positions only); returns how many it newly set."""
+    ne = n - 1
+    grown = 0
+    if p[P_TENSION_ONLY] == 0.0:
+        for e in range(ne):
+            if not active[e]:
+                active[e] = True
+                grown += 1
+        return grown
+    l_u2 = (p[P_TETHER_LENGTH] / ne) ** 2
+    nf = n - 2
+    x0 = y0 = z0 = 0.0
+    for e in range(ne):
+        i = S_NODES + 3 * e if e < nf else S_POS
+        if ahead:
+            x1 = state[i] + h * dy[i]
+            y1 = state[i + 1] + h * dy[i + 1]
+            z1 = state[i + 2] + h * dy[i + 2]
+        else:
+            x1, y1, z1 = state[i], state[i + 1], state[i + 2]
+        if (x1 - x0) ** 2 + (y1 - y0) ** 2 + (z1 - z0) ** 2 > l_u2 and not active[e]:
+            active[e] = True
+            grown += 1
+        x0, y0, z0 = x1, y1, z1
+    return grown
 
 
 @njit(cache=True, fastmath=FASTMATH)
 def _stretched(state, n, p):
     """Which elements are stretched (their axial law active) at a state."""
-    ne = n - 1
-    out = np.empty(ne, dtype=np.bool_)
-    if p[P_TENSION_ONLY] == 0.0:
-        out[:] = True
-        return out
-    l_u2 = (p[P_TETHER_LENGTH] / ne) ** 2
-    nf = n - 2
-    x0 = y0 = z0 = 0.0
-    for e in range(ne):
-        if e < nf:
-            i = S_NODES + 3 * e
-            x1, y1, z1 = state[i], state[i + 1], state[i + 2]
-        else:
-            x1, y1, z1 = state[S_POS], state[S_POS + 1], state[S_POS + 2]
-        out[e] = (x1 - x0) ** 2 + (y1 - y0) ** 2 + (z1 - z0) ** 2 > l_u2
-        x0, y0, z0 = x1, y1, z1
+    out = np.zeros(n - 1, dtype=np.bool_)
+    _mark_stretched(state, state, 0.0, False, n, p, out)
     return out
 
 
 @njit(cache=True, fastmath=FASTMATH)
 def _stretched_ahead(state, dy, h, n, p):
     """Which elements are stretched at the explicit prediction state + h dy (positions only)."""
-    ne = n - 1
-    out = np.empty(ne, dtype=np.bool_)
-    if p[P_TENSION_ONLY] == 0.0:
-        out[:] = True
-        return out
-    l_u2 = (p[P_TETHER_LENGTH] / ne) ** 2
-    nf = n - 2
-    x0 = y0 = z0 = 0.0
-    for e in range(ne):
-        i = S_NODES + 3 * e if e < nf else S_POS
-        x1 = state[i] + h * dy[i]
-        y1 = state[i + 1] + h * dy[i + 1]
-        z1 = state[i + 2] + h * dy[i + 2]
-        out[e] = (x1 - x0) ** 2 + (y1 - y0) ** 2 + (z1 - z0) ** 2 > l_u2
-        x0, y0, z0 = x1, y1, z1
+    out = np.zeros(n - 1, dtype=np.bool_)
+    _mark_stretched(state, dy, h, True, n, p, out)
     return out
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _axial_jacobian_state(axis, length, rate, state, tension, active, p, n, kx, kv):
+    """``axial_jacobian`` into kx, kv, with the node velocities read from the state vector."""
+    ne = n - 1
+    nf = n - 2
+    l_u = p[P_TETHER_LENGTH] / ne
+    ea, d = p[P_EA], p[P_DAMPING]
+    ax = ay = az = 0.0  # velocity of element e's near node (the anchor at first)
+    for e in range(ne):
+        j = _block_vel(e, nf)
+        bx, by, bz = state[j], state[j + 1], state[j + 2]
+        _element_jacobian_into(
+            e, active[e], length[e], axis[e, 0], axis[e, 1], axis[e, 2], bx - ax, by - ay, bz - az,
+            rate[e], tension[e], l_u, ea, d, kx, kv,
+        )
+        ax, ay, az = bx, by, bz
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _workspace(n, m):
+    """Scratch arrays of one ROS2 step for n nodes and a state of length m, reused across steps."""
+    ne = n - 1
+    nb = n - 1
+    return (
+        np.empty(m),  # f0
+        np.empty(m),  # y1
+        np.empty(m),  # k1
+        np.empty(m),  # k2
+        np.empty((ne, 3)),  # axis
+        np.empty(ne),  # length
+        np.empty(ne),  # rate
+        np.empty(ne),  # tension
+        np.empty(ne),  # geo_tension
+        np.empty(ne, dtype=np.bool_),  # active
+        np.empty(nb),  # masses
+        np.empty((ne, 3, 3)),  # kx
+        np.empty((ne, 3, 3)),  # kv
+        np.empty((nb, 3, 3)),  # diag
+        np.empty((nb, 3, 3)),  # off
+        np.empty((nb, 3, 3)),  # pivots_inv
+        np.empty((nb, 3, 3)),  # mult
+        np.empty((3, 3)),  # tmp
+    )
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _ros2_into(state, f_thrust, tau0, tau1, tau2, t, h, p, wind, gusts, n, ws, out):
+    """``ros2_step`` into ``out`` with a ``_workspace``; ``out`` may be ``state`` (stepped in place)."""
+    f0, y1, k1, k2, axis, length, rate, tension, geo_tension, active, masses, kx, kv, diag, off, pivots_inv, mult, \
+        tmp = ws
+    m = state.shape[0]
+    _rates_core(state, f_thrust, tau0, tau1, tau2, t, p, wind, gusts, n, f0, axis, length, rate, tension)
+    if p[P_TETHER_ON] == 0.0:
+        # Nothing stiff: ROS2 with J = 0 is Heun's rule.
+        for j in range(m):
+            y1[j] = state[j] + h * f0[j]
+        _rates_core(y1, f_thrust, tau0, tau1, tau2, t + h, p, wind, gusts, n, k2, axis, length, rate, tension)
+        for j in range(m):
+            out[j] = state[j] + 0.5 * h * (f0[j] + k2[j])
+        return
+    nb = n - 1
+    ne = n - 1
+    mi = node_mass(n, p)
+    for b in range(nb - 1):
+        masses[b] = mi
+    masses[nb - 1] = p[P_MASS]
+    gh = GAMMA * h
+    # Elements made implicit while slack get no negative tension in the geometric stiffness term.
+    for e in range(ne):
+        active[e] = False
+        geo_tension[e] = 0.0 if tension[e] < 0.0 else tension[e]
+    _mark_stretched(state, f0, h, False, n, p, active)
+    _mark_stretched(state, f0, h, True, n, p, active)
+    _axial_jacobian_state(axis, length, rate, state, geo_tension, active, p, n, kx, kv)
+    _factorise_into(kx, kv, masses, gh, diag, off, pivots_inv, mult, tmp)
+    for j in range(m):
+        k1[j] = f0[j]
+    for _ in range(3):
+        _solve_stage_flat(pivots_inv, mult, off, kx, masses, gh, f0, k1, n)
+        for j in range(m):
+            y1[j] = state[j] + h * k1[j]
+        if _mark_stretched(y1, y1, 0.0, False, n, p, active) == 0:
+            break
+        _axial_jacobian_state(axis, length, rate, state, geo_tension, active, p, n, kx, kv)
+        _factorise_into(kx, kv, masses, gh, diag, off, pivots_inv, mult, tmp)
+    _rates_core(y1, f_thrust, tau0, tau1, tau2, t + h, p, wind, gusts, n, k2, axis, length, rate, tension)
+    for j in range(m):
+        k2[j] -= 2.0 * k1[j]
+    _solve_stage_flat(pivots_inv, mult, off, kx, masses, gh, k2, k2, n)
+    for j in range(m):
+        out[j] = state[j] + h * (1.5 * k1[j] + 0.5 * k2[j])
 
 
 @njit(cache=True, fastmath=FASTMATH)
 def ros2_step(state, wrench, t, h, p, wind, gusts, n):
     """One ROS2 step of length h (s) under a held wrench; returns the new state (not yet projected)."""
-    m = state.shape[0]
-    ne = n - 1
-    axis = np.empty((ne, 3))
-    length = np.empty(ne)
-    rate = np.empty(ne)
-    tension = np.empty(ne)
-    f0 = np.empty(m)
-    rates_into(state, wrench, t, p, wind, gusts, n, f0, axis, length, rate, tension)
-    y1 = np.empty(m)
-    out = np.empty(m)
-    if p[P_TETHER_ON] == 0.0:
-        # Nothing stiff: ROS2 with J = 0 is Heun's rule.
-        for j in range(m):
-            y1[j] = state[j] + h * f0[j]
-        f1 = rates(y1, wrench, t + h, p, wind, gusts, n)
-        for j in range(m):
-            out[j] = state[j] + 0.5 * h * (f0[j] + f1[j])
-        return out
-    nb = n - 1
-    masses = np.full(nb, node_mass(n, p))
-    masses[nb - 1] = p[P_MASS]
-    gh = GAMMA * h
-    _, vel = tether_arrays(state, n)
-    # Elements made implicit while slack get no negative tension in the geometric stiffness term.
-    geo_tension = np.maximum(tension, 0.0)
-    active = _stretched(state, n, p) | _stretched_ahead(state, f0, h, n, p)
-    kx, kv = axial_jacobian(axis, length, rate, vel, geo_tension, active, p)
-    pivots_inv, mult, off = factorise(kx, kv, masses, gh)
-    rx, rv = _split(f0, n)
-    k1 = f0.copy()
-    for _ in range(3):
-        kpos, kvel = solve_stage(pivots_inv, mult, off, kx, masses, gh, rx, rv)
-        _merge(k1, kpos, kvel, n)
-        for j in range(m):
-            y1[j] = state[j] + h * k1[j]
-        grown = _stretched(y1, n, p) & ~active
-        if not grown.any():
-            break
-        active |= grown
-        kx, kv = axial_jacobian(axis, length, rate, vel, geo_tension, active, p)
-        pivots_inv, mult, off = factorise(kx, kv, masses, gh)
-    k2 = np.empty(m)
-    rates_into(y1, wrench, t + h, p, wind, gusts, n, k2, axis, length, rate, tension)
-    for j in range(m):
-        k2[j] -= 2.0 * k1[j]
-    rx2, rv2 = _split(k2, n)
-    kpos, kvel = solve_stage(pivots_inv, mult, off, kx, masses, gh, rx2, rv2)
-    _merge(k2, kpos, kvel, n)
-    for j in range(m):
-        out[j] = state[j] + h * (1.5 * k1[j] + 0.5 * k2[j])
+    out = np.empty(state.shape[0])
+    _ros2_into(state, wrench[0], wrench[1], wrench[2], wrench[3], t, h, p, wind, gusts, n,
+               _workspace(n, state.shape[0]), out)
     return out
 
 
@@ -459,6 +569,21 @@ def project(state, n, p):
 
 
 @njit(cache=True, fastmath=FASTMATH)
+def _step_fixed_inplace(y, f_thrust, tau0, tau1, tau2, t, h, p, wind, gusts, n, ws):
+    """``step_fixed`` on y in place, with a ``_workspace``."""
+    _ros2_into(y, f_thrust, tau0, tau1, tau2, t, h, p, wind, gusts, n, ws, y)
+    project(y, n, p)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _step_substepped_inplace(y, f_thrust, tau0, tau1, tau2, t, h, p, wind, gusts, n, substeps, ws):
+    """``step_substepped`` on y in place, with a ``_workspace``."""
+    hs = h / substeps
+    for k in range(substeps):
+        _step_fixed_inplace(y, f_thrust, tau0, tau1, tau2, t + k * hs, hs, p, wind, gusts, n, ws)
+
+
+@njit(cache=True, fastmath=FASTMATH)
 def step_fixed(state, wrench, t, h, p, wind, gusts, n):
     """Advance by h with one ROS2 step (the fast default)."""
     return project(ros2_step(state, wrench, t, h, p, wind, gusts, n), n, p)
@@ -474,8 +599,7 @@ def step_substepped(state, wrench, t, h, p, wind, gusts, n, substeps):
     the Radau comparison in ``benchmarks/accuracy.py`` meets its bars; locating the switches inside
     a 2 ms step does not, since the kinks are not where the error comes from.
     """
-    y = state
-    hs = h / substeps
-    for k in range(substeps):
-        y = step_fixed(y, wrench, t + k * hs, hs, p, wind, gusts, n)
+    y = state.copy()
+    _step_substepped_inplace(y, wrench[0], wrench[1], wrench[2], wrench[3], t, h, p, wind, gusts, n, substeps,
+                             _workspace(n, state.shape[0]))
     return y

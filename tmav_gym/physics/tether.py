@@ -164,6 +164,33 @@ def node_mass(n_nodes, p):
     return p[P_LINEAR_DENSITY] * p[P_TETHER_LENGTH] / (n_nodes - 1)
 
 
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _element_jacobian_into(e, active, l, t0, t1, t2, w0, w1, w2, lr, tension, l_u, ea, d, kx, kv):
+    """Blocks kx[e], kv[e] of ``axial_jacobian`` for one element of length l, unit axis t, relative
+    end velocity w = v_b - v_a, elongation rate lr and axial force ``tension``; zero when inactive."""
+    if not active or l <= MIN_LENGTH:
+        for i in range(3):
+            for j in range(3):
+                kx[e, i, j] = 0.0
+                kv[e, i, j] = 0.0
+        return
+    # (I - t t^T) v_rel / l: how the elongation rate turns with the axis
+    g0 = (w0 - lr * t0) / l
+    g1 = (w1 - lr * t1) / l
+    g2 = (w2 - lr * t2) / l
+    grad0 = ea / l_u * t0 + d * g0
+    grad1 = ea / l_u * t1 + d * g1
+    grad2 = ea / l_u * t2 + d * g2
+    t = (t0, t1, t2)
+    gr = (grad0, grad1, grad2)
+    geo = tension / l
+    for i in range(3):
+        for j in range(3):
+            proj = (1.0 if i == j else 0.0) - t[i] * t[j]
+            kx[e, i, j] = -t[i] * gr[j] - geo * proj
+            kv[e, i, j] = -d * t[i] * t[j]
+
+
 @njit(cache=True, fastmath=FASTMATH)
 def axial_jacobian(axis, length, rate, node_vel, tension, active, p):
     """Exact Jacobian blocks of the axial force (eqs 8-10) on each element's far node.
@@ -177,29 +204,12 @@ def axial_jacobian(axis, length, rate, node_vel, tension, active, p):
     ne = axis.shape[0]
     l_u = p[P_TETHER_LENGTH] / ne
     ea, d = p[P_EA], p[P_DAMPING]
-    kx = np.zeros((ne, 3, 3))
-    kv = np.zeros((ne, 3, 3))
+    kx = np.empty((ne, 3, 3))
+    kv = np.empty((ne, 3, 3))
     for e in range(ne):
-        if not active[e] or length[e] <= MIN_LENGTH:
-            continue
-        l = length[e]
-        t0, t1, t2 = axis[e, 0], axis[e, 1], axis[e, 2]
-        w0 = node_vel[e + 1, 0] - node_vel[e, 0]
-        w1 = node_vel[e + 1, 1] - node_vel[e, 1]
-        w2 = node_vel[e + 1, 2] - node_vel[e, 2]
-        # (I - t t^T) v_rel / l: how the elongation rate turns with the axis
-        g0 = (w0 - rate[e] * t0) / l
-        g1 = (w1 - rate[e] * t1) / l
-        g2 = (w2 - rate[e] * t2) / l
-        grad0 = ea / l_u * t0 + d * g0
-        grad1 = ea / l_u * t1 + d * g1
-        grad2 = ea / l_u * t2 + d * g2
-        t = (t0, t1, t2)
-        gr = (grad0, grad1, grad2)
-        geo = tension[e] / l
-        for i in range(3):
-            for j in range(3):
-                proj = (1.0 if i == j else 0.0) - t[i] * t[j]
-                kx[e, i, j] = -t[i] * gr[j] - geo * proj
-                kv[e, i, j] = -d * t[i] * t[j]
+        _element_jacobian_into(
+            e, active[e], length[e], axis[e, 0], axis[e, 1], axis[e, 2],
+            node_vel[e + 1, 0] - node_vel[e, 0], node_vel[e + 1, 1] - node_vel[e, 1],
+            node_vel[e + 1, 2] - node_vel[e, 2], rate[e], tension[e], l_u, ea, d, kx, kv,
+        )
     return kx, kv

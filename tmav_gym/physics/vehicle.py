@@ -27,20 +27,30 @@ from .params import (
 N_ROTORS = 8
 
 
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _rotation9(w, x, y, z):
+    """Body -> world rotation matrix of a unit quaternion as a row-major 9-tuple (no allocation)."""
+    return (
+        1.0 - 2.0 * (y * y + z * z),
+        2.0 * (x * y - w * z),
+        2.0 * (x * z + w * y),
+        2.0 * (x * y + w * z),
+        1.0 - 2.0 * (x * x + z * z),
+        2.0 * (y * z - w * x),
+        2.0 * (x * z - w * y),
+        2.0 * (y * z + w * x),
+        1.0 - 2.0 * (x * x + y * y),
+    )
+
+
 @njit(cache=True, fastmath=FASTMATH)
 def rotation_matrix(q):
     """Body -> world rotation matrix of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
+    r = _rotation9(q[0], q[1], q[2], q[3])
     R = np.empty((3, 3))
-    R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    R[0, 1] = 2.0 * (x * y - w * z)
-    R[0, 2] = 2.0 * (x * z + w * y)
-    R[1, 0] = 2.0 * (x * y + w * z)
-    R[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    R[1, 2] = 2.0 * (y * z - w * x)
-    R[2, 0] = 2.0 * (x * z - w * y)
-    R[2, 1] = 2.0 * (y * z + w * x)
-    R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = r[3 * i + j]
     return R
 
 
@@ -78,42 +88,66 @@ def quaternion_from_matrix(R):
     return q
 
 
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _quaternion_rate4(w, x, y, z, p, r_, s):
+    """Eqs 1-3 on scalars: q_dot = Omega(omega) q as a 4-tuple."""
+    return (
+        0.5 * (-p * x - r_ * y - s * z),
+        0.5 * (p * w + s * y - r_ * z),
+        0.5 * (r_ * w - s * x + p * z),
+        0.5 * (s * w + r_ * x - p * y),
+    )
+
+
 @njit(cache=True, fastmath=FASTMATH)
 def quaternion_rate(q, omega):
     """Eqs 1-3: q_dot = Omega(omega) q, with omega in S_B."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    p, r_, s = omega[0], omega[1], omega[2]
+    r = _quaternion_rate4(q[0], q[1], q[2], q[3], omega[0], omega[1], omega[2])
     dq = np.empty(4)
-    dq[0] = 0.5 * (-p * x - r_ * y - s * z)
-    dq[1] = 0.5 * (p * w + s * y - r_ * z)
-    dq[2] = 0.5 * (r_ * w - s * x + p * z)
-    dq[3] = 0.5 * (s * w + r_ * x - p * y)
+    for k in range(4):
+        dq[k] = r[k]
     return dq
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _angular_acceleration3(w0, w1, w2, tau0, tau1, tau2, p):
+    """Eqs 4-5 on scalars: I omega_dot = tau - omega x (I omega), diagonal inertia; a 3-tuple."""
+    i1, i2, i3 = p[P_I1], p[P_I2], p[P_I3]
+    h0, h1, h2 = i1 * w0, i2 * w1, i3 * w2
+    return (
+        (tau0 - (w1 * h2 - w2 * h1)) / i1,
+        (tau1 - (w2 * h0 - w0 * h2)) / i2,
+        (tau2 - (w0 * h1 - w1 * h0)) / i3,
+    )
 
 
 @njit(cache=True, fastmath=FASTMATH)
 def angular_acceleration(omega, torque, p):
     """Eqs 4-5: I omega_dot = tau - omega x (I omega), diagonal inertia."""
-    i1, i2, i3 = p[P_I1], p[P_I2], p[P_I3]
-    h0, h1, h2 = i1 * omega[0], i2 * omega[1], i3 * omega[2]
+    r = _angular_acceleration3(omega[0], omega[1], omega[2], torque[0], torque[1], torque[2], p)
     out = np.empty(3)
-    out[0] = (torque[0] - (omega[1] * h2 - omega[2] * h1)) / i1
-    out[1] = (torque[1] - (omega[2] * h0 - omega[0] * h2)) / i2
-    out[2] = (torque[2] - (omega[0] * h1 - omega[1] * h0)) / i3
+    for k in range(3):
+        out[k] = r[k]
     return out
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _frame_drag3(vx, vy, vz, wx, wy, wz, p):
+    """Eq 7 on scalars (velocity v, wind w): the frame drag as a 3-tuple (N, world)."""
+    u0 = wx - vx
+    u1 = wy - vy
+    u2 = wz - vz
+    k = 0.5 * p[P_RHO] * p[P_FRAME_CD] * p[P_FRAME_AREA] * math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+    return k * u0, k * u1, k * u2
 
 
 @njit(cache=True, fastmath=FASTMATH)
 def frame_drag(velocity, wind, p):
     """Eq 7 along the relative air velocity: D = 1/2 rho C_d A_o |u| u, u = wind - r_dot (N, world)."""
-    u0 = wind[0] - velocity[0]
-    u1 = wind[1] - velocity[1]
-    u2 = wind[2] - velocity[2]
-    k = 0.5 * p[P_RHO] * p[P_FRAME_CD] * p[P_FRAME_AREA] * math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+    r = _frame_drag3(velocity[0], velocity[1], velocity[2], wind[0], wind[1], wind[2], p)
     out = np.empty(3)
-    out[0] = k * u0
-    out[1] = k * u1
-    out[2] = k * u2
+    for k in range(3):
+        out[k] = r[k]
     return out
 
 
@@ -142,6 +176,38 @@ def allocation_matrix(p):
     return A
 
 
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _rotor_offset(i, tau0, tau1, tau2, arm, k_tau):
+    """Rotor i's share of the torques in the minimum-norm allocation (N)."""
+    return (ROTOR_SIN[i] * tau0 - ROTOR_COS[i] * tau1) / (4.0 * arm) + ROTOR_SPIN[i] * tau2 / (8.0 * k_tau)
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _rotor_collective(thrust, tau0, tau1, tau2, p):
+    """The collective per-rotor thrust c of ``rotor_thrusts_for`` (rotor i then gets clip(d_i + c))."""
+    arm, k_tau = p[P_ARM], p[P_YAW_COEF]
+    lo, hi = p[P_ROTOR_MIN], p[P_ROTOR_MAX]
+    dmin = 1e300
+    dmax = -1e300
+    for i in range(N_ROTORS):
+        d = _rotor_offset(i, tau0, tau1, tau2, arm, k_tau)
+        dmin = min(dmin, d)
+        dmax = max(dmax, d)
+    c = thrust / N_ROTORS
+    c_lo = lo - dmin
+    c_hi = hi - dmax
+    if c_lo <= c_hi:
+        c = min(max(c, c_lo), c_hi)
+    return c
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _rotor_thrust(i, c, tau0, tau1, tau2, p):
+    """Rotor i's thrust (N) for collective c, within [rotor_min, rotor_max]."""
+    d = _rotor_offset(i, tau0, tau1, tau2, p[P_ARM], p[P_YAW_COEF])
+    return min(max(d + c, p[P_ROTOR_MIN]), p[P_ROTOR_MAX])
+
+
 @njit(cache=True, fastmath=FASTMATH)
 def rotor_thrusts_for(thrust, torque, p):
     """Per-rotor thrusts (N) that realise (f, tau) within [rotor_min, rotor_max].
@@ -151,36 +217,42 @@ def rotor_thrusts_for(thrust, torque, p):
     is shifted first so that attitude torques keep priority (as flight stacks do), and what still
     does not fit is clipped. The result is what the rotors really give.
     """
-    arm, k_tau = p[P_ARM], p[P_YAW_COEF]
     out = np.empty(N_ROTORS)
-    lo, hi = p[P_ROTOR_MIN], p[P_ROTOR_MAX]
-    dmin = 1e300
-    dmax = -1e300
+    c = _rotor_collective(thrust, torque[0], torque[1], torque[2], p)
     for i in range(N_ROTORS):
-        d = (ROTOR_SIN[i] * torque[0] - ROTOR_COS[i] * torque[1]) / (4.0 * arm) + ROTOR_SPIN[i] * torque[2] / (
-            8.0 * k_tau
-        )
-        out[i] = d
-        dmin = min(dmin, d)
-        dmax = max(dmax, d)
-    c = thrust / N_ROTORS
-    c_lo = lo - dmin
-    c_hi = hi - dmax
-    if c_lo <= c_hi:
-        c = min(max(c, c_lo), c_hi)
-    for i in range(N_ROTORS):
-        out[i] = min(max(out[i] + c, lo), hi)
+        out[i] = _rotor_thrust(i, c, torque[0], torque[1], torque[2], p)
     return out
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _wrench_add(i, thrust_i, w0, w1, w2, w3, arm, k_tau):
+    """[f, tau_1, tau_2, tau_3] plus rotor i's contribution at thrust ``thrust_i``."""
+    return (
+        w0 + thrust_i,
+        w1 + arm * ROTOR_SIN[i] * thrust_i,
+        w2 - arm * ROTOR_COS[i] * thrust_i,
+        w3 + k_tau * ROTOR_SPIN[i] * thrust_i,
+    )
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _allocated_wrench4(thrust, tau0, tau1, tau2, p):
+    """``wrench_from_rotors(rotor_thrusts_for(...))`` as a 4-tuple, without the rotor array."""
+    arm, k_tau = p[P_ARM], p[P_YAW_COEF]
+    c = _rotor_collective(thrust, tau0, tau1, tau2, p)
+    w0 = w1 = w2 = w3 = 0.0
+    for i in range(N_ROTORS):
+        w0, w1, w2, w3 = _wrench_add(i, _rotor_thrust(i, c, tau0, tau1, tau2, p), w0, w1, w2, w3, arm, k_tau)
+    return w0, w1, w2, w3
 
 
 @njit(cache=True, fastmath=FASTMATH)
 def wrench_from_rotors(rotor_thrusts, p):
     """[f, tau_1, tau_2, tau_3] from per-rotor thrusts."""
     arm, k_tau = p[P_ARM], p[P_YAW_COEF]
-    w = np.zeros(4)
+    w0 = w1 = w2 = w3 = 0.0
     for i in range(N_ROTORS):
-        w[0] += rotor_thrusts[i]
-        w[1] += arm * ROTOR_SIN[i] * rotor_thrusts[i]
-        w[2] -= arm * ROTOR_COS[i] * rotor_thrusts[i]
-        w[3] += k_tau * ROTOR_SPIN[i] * rotor_thrusts[i]
+        w0, w1, w2, w3 = _wrench_add(i, rotor_thrusts[i], w0, w1, w2, w3, arm, k_tau)
+    w = np.empty(4)
+    w[0], w[1], w[2], w[3] = w0, w1, w2, w3
     return w

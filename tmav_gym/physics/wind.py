@@ -24,14 +24,13 @@ from .params import (
 )
 
 
-@njit(cache=True, fastmath=FASTMATH)
-def wind_velocity(t, wind, gusts):
-    """Air velocity (m/s, world) at time t (s): mean + A sin(2 pi f t + phase) along (dir_x, dir_y) + gusts."""
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _wind_velocity3(t, wind, gusts):
+    """``wind_velocity`` as a 3-tuple (no allocation)."""
     s = wind[W_AMPLITUDE] * math.sin(2.0 * math.pi * wind[W_FREQUENCY] * t + wind[W_PHASE])
-    out = np.empty(3)
-    out[0] = wind[W_MEAN_X] + s * wind[W_DIR_X]
-    out[1] = wind[W_MEAN_Y] + s * wind[W_DIR_Y]
-    out[2] = wind[W_MEAN_Z]
+    o0 = wind[W_MEAN_X] + s * wind[W_DIR_X]
+    o1 = wind[W_MEAN_Y] + s * wind[W_DIR_Y]
+    o2 = wind[W_MEAN_Z]
     dt = wind[W_GUST_DT]
     m = gusts.shape[0]
     if dt > 0.0 and m > 0:
@@ -44,6 +43,16 @@ def wind_velocity(t, wind, gusts):
         else:
             frac = x - i
         j = min(i + 1, m - 1)
-        for k in range(3):
-            out[k] += (1.0 - frac) * gusts[i, k] + frac * gusts[j, k]
+        o0 += (1.0 - frac) * gusts[i, 0] + frac * gusts[j, 0]
+        o1 += (1.0 - frac) * gusts[i, 1] + frac * gusts[j, 1]
+        o2 += (1.0 - frac) * gusts[i, 2] + frac * gusts[j, 2]
+    return o0, o1, o2
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def wind_velocity(t, wind, gusts):
+    """Air velocity (m/s, world) at time t (s): mean + A sin(2 pi f t + phase) along (dir_x, dir_y) + gusts."""
+    o0, o1, o2 = _wind_velocity3(t, wind, gusts)
+    out = np.empty(3)
+    out[0], out[1], out[2] = o0, o1, o2
     return out

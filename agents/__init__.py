@@ -1,0 +1,1 @@
+"""Training, evaluation and shipped PPO policies for the tethered-hover envs (floor 4)."""

@@ -1,0 +1,131 @@
+"""The policies that ``evaluate`` compares, all with one call: ``actions = policy.act(vec_env, obs)``.
+
+- ``paper``: the paper's saturated controller (eqs 18-25), exact, on the env's true state
+  (residual mode with zero residual);
+- ``paper+I+FF``: the same law with integral action and tether-force feed-forward
+  (``tmav_gym.control.integral``), from the observation (load cell, position error, velocity, v_3);
+- a PPO policy saved by ``train_ppo.py`` (a directory with ``model.zip``, ``vecnormalize.pkl``
+  and ``record.json``).
+
+Each policy says which env keywords it needs (``env_kwargs``), e.g. its action mode.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tmav_gym.control.integral import IntegralFeedforwardController
+
+POLICY_FILES = ("model.zip", "vecnormalize.pkl", "record.json")
+
+
+class PaperPolicy:
+    name = "paper"
+    env_kwargs: dict[str, Any] = {"action_mode": "residual"}
+
+    def start(self, vec_env) -> None:
+        pass
+
+    def act(self, vec_env, obs: np.ndarray, dones: np.ndarray | None = None) -> np.ndarray:
+        return np.zeros((vec_env.num_envs, 3))
+
+
+class IntegralFeedforwardPolicy:
+    """``IntegralFeedforwardController`` playing the env in direct mode, from the observation."""
+
+    name = "paper+I+FF"
+    env_kwargs: dict[str, Any] = {"action_mode": "direct", "attitude_obs": "matrix"}
+
+    def start(self, vec_env) -> None:
+        s = vec_env.settings
+        self.settings = s
+        self.ctrl = IntegralFeedforwardController(s.c, s.ctrl_dt, vec_env.num_envs)
+        names = list(s.obs_names)
+        self.i_err = names.index("position error x (m)")
+        self.i_vel = names.index("velocity x (m/s)")
+        self.i_rot = names.index("R[0,0] (body X_B axis, world x)")  # 9 entries, column by column
+        self.i_force = names.index("load cell force x_B (N)")
+
+    def act(self, vec_env, obs: np.ndarray, dones: np.ndarray | None = None) -> np.ndarray:
+        from tmav_gym.envs._kernels import direct_action
+
+        if dones is not None and dones.any():
+            self.ctrl.reset(dones)
+        o = np.asarray(obs, dtype=np.float64)
+        e = o[:, self.i_err:self.i_err + 3]
+        v = o[:, self.i_vel:self.i_vel + 3]
+        # rotation matrix columns X_B, Y_B, Z_B (world); the load cell reads the force in S_B
+        R = o[:, self.i_rot:self.i_rot + 9].reshape(-1, 3, 3).transpose(0, 2, 1)
+        f_body = o[:, self.i_force:self.i_force + 3]
+        f_world = np.einsum("nij,nj->ni", R, f_body)
+        thrust = self.ctrl.thrust_vector(e, v, f_world, R[:, 2, 2])
+        c = self.settings.c
+        return np.array([direct_action(t, c) for t in thrust])
+
+
+class PPOPolicy:
+    """A saved PPO policy: SB3 model + VecNormalize statistics + the env keywords it was trained with."""
+
+    def __init__(self, path: str | Path):
+        path = Path(path)
+        missing = [f for f in POLICY_FILES if not (path / f).exists()]
+        if missing:
+            raise FileNotFoundError(f"{path}: not a saved policy (missing {', '.join(missing)})")
+        self.path = path
+        self.record = json.loads((path / "record.json").read_text())
+        self.name = self.record.get("name", path.name)
+        self.env_kwargs = dict(self.record["env_kwargs"])
+        self._model = None
+
+    def start(self, vec_env) -> None:
+        from stable_baselines3 import PPO
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        check_layout(self.record, vec_env)
+        if self._model is None:
+            self._model = PPO.load(self.path / "model.zip", device="cpu")
+        self._norm = VecNormalize.load(str(self.path / "vecnormalize.pkl"), vec_env)
+        self._norm.training = False
+        self._norm.norm_reward = False
+
+    def act(self, vec_env, obs: np.ndarray, dones: np.ndarray | None = None) -> np.ndarray:
+        action, _ = self._model.predict(self._norm.normalize_obs(obs), deterministic=True)
+        return action
+
+
+def check_layout(record: dict, vec_env) -> None:
+    """Fail with the mismatch named if a saved policy's observation/action layout is not the env's."""
+    s = vec_env.settings
+    want_obs = list(record["obs_names"])
+    have_obs = list(s.obs_names)
+    if want_obs != have_obs:
+        extra = [n for n in have_obs if n not in want_obs]
+        lacking = [n for n in want_obs if n not in have_obs]
+        detail = []
+        if lacking:
+            detail.append(f"the env lacks {lacking}")
+        if extra:
+            detail.append(f"the env adds {extra}")
+        if not detail:
+            detail.append("same entries in another order")
+        raise ValueError(
+            f"policy {record.get('name')!r} was trained on a {len(want_obs)}-entry observation, "
+            f"the env gives {len(have_obs)} entries: {'; '.join(detail)}"
+        )
+    if record["action_mode"] != s.action_mode:
+        raise ValueError(f"policy {record.get('name')!r} expects action_mode={record['action_mode']!r}, the env has {s.action_mode!r}")
+    if tuple(record["action_shape"]) != tuple(vec_env.action_space.shape):
+        raise ValueError(f"policy {record.get('name')!r} expects actions of shape {record['action_shape']}, the env takes {vec_env.action_space.shape}")
+
+
+def load_policy(spec: str):
+    """``paper``, ``paper+I+FF`` or a path to a saved PPO policy directory."""
+    if spec == "paper":
+        return PaperPolicy()
+    if spec in ("paper+I+FF", "paper_iff"):
+        return IntegralFeedforwardPolicy()
+    return PPOPolicy(spec)

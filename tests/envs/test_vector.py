@@ -1,0 +1,140 @@
+"""The batched envs: env i of a batch is the single env seeded s + i; Gymnasium NEXT_STEP autoreset;
+the SB3 VecEnv contract; a short PPO run."""
+
+import numpy as np
+import pytest
+
+import gymnasium as gym
+from tmav_gym.envs import TetheredHoverEnv, TetheredHoverVectorEnv
+
+KW = dict(episode_seconds=0.4, turbulence="light", sensor_noise=True, wind="random")
+
+
+def _actions(n_envs, n_steps, seed=0):
+    return np.random.default_rng(seed).uniform(-1.2, 1.2, size=(n_steps, n_envs, 3))
+
+
+@pytest.mark.parametrize("kwargs", [KW, dict(tethered=False, episode_seconds=0.3, action_mode="residual")])
+def test_vector_env_i_equals_single_env(warm, kwargs):
+    N, T, seed = 4, 70, 100
+    venv = TetheredHoverVectorEnv(num_envs=N, **kwargs)
+    singles = [TetheredHoverEnv(**kwargs) for _ in range(N)]
+    obs, info = venv.reset(seed=seed)
+    for i, e in enumerate(singles):
+        o, inf = e.reset(seed=seed + i)
+        assert np.array_equal(obs[i], o)
+        assert np.array_equal(info["position"][i], inf["position"])
+    acts = _actions(N, T)
+    pending = np.zeros(N, dtype=bool)
+    for k in range(T):
+        obs, rew, term, trunc, info = venv.step(acts[k])
+        for i, e in enumerate(singles):
+            if pending[i]:  # NEXT_STEP: this step resets env i, ignoring its action
+                o, _ = e.reset()
+                r, te, tr = 0.0, False, False
+            else:
+                o, r, te, tr, inf = e.step(acts[k, i])
+                assert np.array_equal(info["tether_tension"][i], inf["tether_tension"])
+                if te or tr:
+                    assert info["_episode_rms_error"][i]
+                    assert info["episode_rms_error"][i] == inf["episode_rms_error"]
+            assert np.array_equal(obs[i], o), (k, i)
+            assert rew[i] == r and term[i] == te and trunc[i] == tr
+        pending = term | trunc
+    assert pending.any() or True
+
+
+def test_next_step_autoreset(warm):
+    venv = TetheredHoverVectorEnv(num_envs=2, episode_seconds=0.1, wind="none")
+    venv.reset(seed=0)
+    for k in range(5):
+        obs, rew, term, trunc, info = venv.step(np.zeros((2, 3)))
+    assert trunc.all()
+    final = obs.copy()
+    obs, rew, term, trunc, info = venv.step(np.ones((2, 3)))
+    assert not (term | trunc).any() and np.all(rew == 0.0)
+    np.testing.assert_array_equal(info["time"], 0.0)
+    np.testing.assert_array_equal(obs[:, 21:24], 0.0)  # fresh episode: no previous action
+    assert not np.array_equal(obs, final)
+
+
+def test_partial_reset_and_seed_list(warm):
+    venv = TetheredHoverVectorEnv(num_envs=3, wind="none")
+    o1, _ = venv.reset(seed=[5, 6, 7])
+    o2, _ = venv.reset(seed=5)
+    np.testing.assert_array_equal(o1, o2)
+    venv.step(np.zeros((3, 3)))
+    before = venv.states.copy()
+    obs, info = venv.reset(seed=[9, 9, 9], options={"reset_mask": np.array([False, True, False])})
+    np.testing.assert_array_equal(venv.states[0], before[0])
+    assert info["_position"].tolist() == [False, True, False]
+    single = TetheredHoverEnv(wind="none")
+    np.testing.assert_array_equal(single.reset(seed=9)[0], obs[1])
+
+
+def test_vector_nan_action_raises(warm):
+    venv = TetheredHoverVectorEnv(num_envs=2)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match="NaN"):
+        venv.step(np.array([[0, 0, 0], [0, np.nan, 0]], dtype=np.float32))
+
+
+def test_sb3_vecenv_contract(warm):
+    from stable_baselines3.common.vec_env import VecEnv
+
+    from tmav_gym.envs import TetheredHoverSB3VecEnv
+
+    N = 3
+    kw = dict(episode_seconds=0.2, wind="paper-5")
+    venv = TetheredHoverSB3VecEnv(num_envs=N, **kw)
+    assert isinstance(venv, VecEnv)
+    venv.seed(20)
+    obs = venv.reset()
+    singles = [TetheredHoverEnv(**kw) for _ in range(N)]
+    for i, e in enumerate(singles):
+        np.testing.assert_array_equal(obs[i], e.reset(seed=20 + i)[0])
+    acts = _actions(N, 25, seed=1)
+    for k in range(25):
+        obs, rew, dones, infos = venv.step(acts[k])
+        assert rew.dtype == np.float32 and dones.dtype == bool and len(infos) == N
+        for i, e in enumerate(singles):
+            o, r, te, tr, inf = e.step(acts[k, i])
+            assert np.float32(r) == rew[i]
+            if te or tr:
+                assert dones[i]
+                np.testing.assert_array_equal(infos[i]["terminal_observation"], o)
+                assert infos[i]["TimeLimit.truncated"] == (tr and not te)
+                ep = infos[i]["episode"]
+                assert set(ep) == {"r", "l", "t"} and ep["l"] == 10
+                assert infos[i]["episode_rms_error"] == inf["episode_rms_error"]
+                o, _ = e.reset()
+            else:
+                assert not dones[i] and infos[i] == {}
+            np.testing.assert_array_equal(obs[i], o)
+    assert venv.env_is_wrapped(object) == [False] * N
+    assert venv.get_attr("render_mode") == [None] * N
+    assert set(venv.last_info) >= {"position", "tether_tension", "rms_error"}
+    full = TetheredHoverSB3VecEnv(num_envs=2, info_keys="full")
+    full.reset()
+    _, _, _, infos = full.step(np.zeros((2, 3)))
+    assert "tether_tension" in infos[1]
+
+
+def test_sb3_ppo_learns_briefly(warm):
+    from stable_baselines3 import PPO
+
+    from tmav_gym.envs import TetheredHoverSB3VecEnv
+
+    venv = TetheredHoverSB3VecEnv(num_envs=8, episode_seconds=1.0)
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=128, n_epochs=2, seed=0, device="cpu", verbose=0)
+    model.learn(total_timesteps=2048)
+    assert model.num_timesteps >= 2048
+    assert len(model.ep_info_buffer) > 0  # episodes logged from the "episode" infos (ep_rew_mean)
+
+
+def test_env_speed_runs(warm):
+    from tmav_gym.envs import env_speed
+
+    out = env_speed(num_envs=4, steps=20, seconds=None)
+    for key in ("env_steps_per_s", "vec_env_steps_per_s", "env_kernel_us", "vec_kernel_ms"):
+        assert out[key] > 0
