@@ -58,7 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--duration", type=_positive_float, default=None, metavar="S",
                     help="seconds per case (default 10, the paper's; shorter runs are for quick checks)")
     rp.add_argument("--hover-start", type=float, default=None, metavar="S",
-                    help="start of the hover window in s (default 5); the window ends with the run")
+                    help="start of the hover window in s (default 6); the window ends with the run")
     rp.add_argument("--fig5-settle", type=_positive_float, default=None, metavar="S",
                     help="seconds of constant wind before the Fig. 5 shapes are taken (default 30)")
     rp.set_defaults(func=_cmd_reproduce)

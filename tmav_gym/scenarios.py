@@ -11,15 +11,20 @@ over samples:
 
 * ``rms_total``: over every sample of the run (t = 0 .. 10 s, the 10 m climb included; this is
   dominated by the climb and barely tells free from tethered flight);
-* ``rms_hover``: over the hover window ``HOVER_WINDOW`` = t in [5, 10] s. Why 5 s: the climb is a
-  10 m step taken at the thrust limit; in every case the vehicle reaches the target height at
-  about 2.5 s, free flight overshoots by up to 1.2 m (9 m/s) at about 3 s, and by 5 s every case is
-  within 2 % of the step (0.2 m) of where it ends the run and the free vehicle within a few cm of
-  its hover. The tethered vehicle then hangs about 0.2-0.4 m low (the tether's weight on a PD
-  controller with no integral action) and creeps up over about 20 s as the loosely hanging
-  tether's jostling damps out; that is the tethered hover itself, not the climb, so it belongs in
-  the window. The same window is used for every case (``climb_settling_time`` is computed and
-  reported so that the choice can be checked).
+* ``rms_hover``: over the hover window ``HOVER_WINDOW`` = t in [6, 10] s, exactly two periods of
+  the 0.5 Hz wind (an RMS over a whole number of periods does not depend on where the window
+  falls in the cycle). Why 6 s: the climb is a 10 m step taken at the thrust limit (f_max); every
+  case reaches the target height at about 2 s, free flight then overshoots by up to 1.2 m (9 m/s)
+  near 2.5-3 s, and every free case stays within 2 % of the step (0.2 m) of its final height
+  from 3.8 s on (``climb_settling_time``, reported per case). The free runs' error becomes
+  periodic: comparing one wind period with the next, it still differs by up to 2.2 cm from
+  t = 5 s (as large as the hover error itself; starting the window at 5 s changes the free 5 m/s
+  RMS by 16 %), but by at most 2.3 mm from t = 6 s. The tethered vehicle is done climbing by then
+  too, but hangs 0.3-0.5 m low -- the tether's weight and the pull of its snapping after lift-off,
+  on a PD height loop with no integral action -- and creeps up over tens of seconds as that
+  motion damps out. That offset is the tethered hover itself, not the climb, so it belongs in the
+  window; ``rms_hover_about_mean`` gives the RMS of the oscillation alone (the error minus its mean
+  over the window). The same window is used for every case.
 
 ``reproduce`` runs the 8 cases, the Fig. 5 runs, checks the paper's three claims and writes the
 figures (PNG, matplotlib Agg).
@@ -45,7 +50,7 @@ DURATION = 10.0  # s (Section 4)
 WIND_FREQUENCY = 0.5  # Hz (Section 4)
 AMPLITUDES = (3.0, 5.0, 7.0, 9.0)  # m/s (Section 4)
 CONFIGS = ("free", "tethered")
-HOVER_WINDOW = (5.0, 10.0)  # s, see the module docstring
+HOVER_WINDOW = (6.0, 10.0)  # s, see the module docstring
 FIG5_WIND_SPEEDS = (0.0, 3.0, 5.0, 7.0, 9.0)  # m/s, constant X wind (Fig. 5)
 FIG5_NODES = 9  # Fig. 5: "geometry of the tether for 9 nodes"
 FIG5_SETTLE = 30.0  # s of flight in the constant wind before the tether shape is taken

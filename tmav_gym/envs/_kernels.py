@@ -154,6 +154,18 @@ def prepare(action, state, target, c, e):
     return a, cmd
 
 
+@njit(cache=True)
+def prepare_checked(action, state, target, c, e):
+    """``prepare`` that first checks for NaN: returns (ok, clipped action, command)."""
+    a = np.empty(3)
+    cmd = np.empty(3)
+    for j in range(3):
+        if action[j] != action[j]:
+            return False, a, cmd
+    prepare_one(action, state, target, c, e, a, cmd)
+    return True, a, cmd
+
+
 @njit(cache=True, parallel=True)
 def prepare_batch(actions, states, targets, c, e):
     n_env = actions.shape[0]
@@ -358,28 +370,3 @@ def baseline_actions_from_obs(obs, targets, c, e, att_matrix):
         out[i] = direct_action(sim.baseline_command(from_state, targets[i], c), c)
     return out
 
-
-@njit(cache=True)
-def step_single(action, state, k, ctrl_dt, h, n_substeps, p, c, wind, gusts, n, integrator, last_arg, target,
-                prev_action, noise, noise_std, obs_high, e, armed, remaining):
-    """One control step of a single env in one call: ``prepare`` -> ``sim.advance`` -> ``observe``.
-
-    Returns (ok, obs, rec, nodes, new_state, clipped action, command); ok is False (and nothing is
-    advanced) if the action contains NaN. The same functions as the batched path, in the same
-    order, on the same inputs.
-    """
-    a = np.empty(3)
-    cmd = np.empty(3)
-    obs = np.empty(obs_high.shape[0], dtype=np.float32)
-    rec = np.empty(N_REC)
-    nodes = np.empty((n, 3))
-    for j in range(3):
-        if action[j] != action[j]:
-            return False, obs, rec, nodes, state, a, cmd
-    prepare_one(action, state, target, c, e, a, cmd)
-    new = sim.advance(state, cmd, k * ctrl_dt, h, n_substeps, p, c, wind, gusts, n, integrator, last_arg)
-    observe_one(new, state, (k + 1) * ctrl_dt, p, c, wind, gusts, n, target, a, prev_action, cmd, noise, noise_std,
-                obs_high, e, armed, remaining, obs, rec, nodes)
-    if rec[R_NONFINITE] != 0.0:
-        new = state
-    return True, obs, rec, nodes, new, a, cmd

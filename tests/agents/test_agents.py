@@ -1,0 +1,89 @@
+"""Training smoke run, evaluation determinism, and the layout-mismatch error."""
+
+import json
+
+import numpy as np
+import pytest
+
+from agents.evaluate import evaluate, run_episodes, summarise
+from agents.policy import IntegralFeedforwardPolicy, PaperPolicy, PPOPolicy, load_policy
+from agents.train_ppo import load_train_config, train
+
+
+@pytest.fixture(scope="module")
+def smoke_policy(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run") / "policy"
+    cfg = tmp_path_factory.mktemp("cfg") / "train_smoke.toml"
+    cfg.write_text(
+        "[env]\ntethered = true\naction_mode = \"residual\"\n"
+        "[ppo]\nnum_envs = 8\nn_steps = 64\nbatch_size = 256\nn_epochs = 2\n"
+        "[run]\neval_every = 1024\neval_episodes = 4\ncheckpoint_every = 1024\n"
+    )
+    train(str(cfg), out=str(out), timesteps=2048, progress_bar=False)
+    return out
+
+
+def test_training_saves_a_loadable_policy(smoke_policy):
+    for f in ("model.zip", "vecnormalize.pkl", "record.json", "config.toml", "learning_curve.png"):
+        assert (smoke_policy / f).exists(), f
+    assert list((smoke_policy / "checkpoints").glob("ppo_*_steps.zip"))
+    rec = json.loads((smoke_policy / "record.json").read_text())
+    assert rec["timesteps"] >= 2048 and rec["action_mode"] == "residual" and rec["tethered"] is True
+    assert len(rec["evaluations"]) >= 2
+    rms, failed = run_episodes(PPOPolicy(smoke_policy), "tethered", "paper-5", 123, 3)
+    assert rms.shape == (3,) and np.all(np.isfinite(rms)) and np.all(rms > 0)
+
+
+def test_resume_from_a_checkpoint(smoke_policy, tmp_path):
+    ckpt = sorted((smoke_policy / "checkpoints").glob("ppo_*_steps.zip"))[-1]
+    out = train(str(smoke_policy / "config.toml"), out=str(tmp_path / "resumed"), timesteps=1024,
+                resume=str(ckpt), progress_bar=False)
+    rec = json.loads((out / "record.json").read_text())
+    assert rec["timesteps"] > int(ckpt.stem.split("_")[1])
+
+
+def test_evaluation_is_deterministic():
+    a = evaluate(["paper", "paper+I+FF"], ("tethered",), paper_episodes=2, random_episodes=3)
+    b = evaluate(["paper", "paper+I+FF"], ("tethered",), paper_episodes=2, random_episodes=3)
+    assert a == b
+    assert {r["wind_set"] for r in a} == {"paper", "random"}
+    for r in a:
+        assert set(r) >= {"policy", "config", "wind_set", "wind_amplitude", "rms_mean", "rms_ci95", "rms_p90", "failure_rate"}
+
+
+def test_summary_statistics():
+    s = summarise(np.array([1.0, 2.0, 3.0, 4.0]), np.array([False, True, False, False]))
+    assert s["rms_mean"] == 2.5
+    assert s["rms_ci95"] == pytest.approx(1.96 * np.std([1, 2, 3, 4], ddof=1) / 2)
+    assert s["rms_p90"] == pytest.approx(3.7)
+    assert s["failure_rate"] == 0.25
+
+
+def test_layout_mismatch_is_named(smoke_policy, tmp_path):
+    rec = json.loads((smoke_policy / "record.json").read_text())
+    rec["env_kwargs"]["observe_wind"] = True  # the env then has 3 more entries than the model
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    for f in ("model.zip", "vecnormalize.pkl"):
+        (bad / f).write_bytes((smoke_policy / f).read_bytes())
+    # record the original layout but make the env differ: the check compares names
+    (bad / "record.json").write_text(json.dumps(rec))
+    with pytest.raises(ValueError, match="lacks|adds|observation"):
+        run_episodes(PPOPolicy(bad), "tethered", "paper-5", 0, 1)
+
+
+def test_bad_policy_path_is_clear(tmp_path):
+    with pytest.raises(FileNotFoundError, match="not a saved policy"):
+        load_policy(str(tmp_path))
+
+
+def test_paper_policy_is_the_zero_residual():
+    assert isinstance(load_policy("paper"), PaperPolicy)
+    assert isinstance(load_policy("paper+I+FF"), IntegralFeedforwardPolicy)
+
+
+def test_train_config_rejects_unknown_keys(tmp_path):
+    cfg = tmp_path / "x.toml"
+    cfg.write_text("[ppo]\nlearning_rat = 1e-3\n")
+    with pytest.raises(ValueError, match="ppo.learning_rat"):
+        load_train_config(cfg)
