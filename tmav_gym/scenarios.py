@@ -375,7 +375,7 @@ def plot_fig4(cases: Sequence[CaseResult], path: Path) -> Path:
         ax.set_ylabel("E(t) eq 26 [m]")
         ax.set_ylim(1e-4, 20.0)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
+        ax.legend(loc="upper center", fontsize=8)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     for ax in list(axes.flat)[len(amps):]:

@@ -5,7 +5,6 @@ import sys
 import warnings
 
 import gymnasium as gym
-import pytest
 
 import tmav_gym
 

@@ -111,7 +111,10 @@ def test_sb3_vecenv_contract(warm):
             else:
                 assert not dones[i] and infos[i] == {}
             np.testing.assert_array_equal(obs[i], o)
-    assert venv.env_is_wrapped(object) == [False] * N
+    from stable_baselines3.common.monitor import Monitor
+
+    assert venv.env_is_wrapped(Monitor) == [True] * N  # it writes Monitor's "episode" infos itself
+    assert venv.env_is_wrapped(gym.wrappers.TimeLimit) == [False] * N
     assert venv.get_attr("render_mode") == [None] * N
     assert set(venv.last_info) >= {"position", "tether_tension", "rms_error"}
     full = TetheredHoverSB3VecEnv(num_envs=2, info_keys="full")
@@ -138,3 +141,40 @@ def test_env_speed_runs(warm):
     out = env_speed(num_envs=4, steps=20, seconds=None)
     for key in ("env_steps_per_s", "vec_env_steps_per_s", "env_kernel_us", "vec_kernel_ms"):
         assert out[key] > 0
+
+
+def test_baseline_policy_through_vecnormalize_and_evaluate_policy(warm):
+    import warnings
+
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from tmav_gym.envs import BaselinePolicy, TetheredHoverSB3VecEnv
+
+    venv = VecNormalize(TetheredHoverSB3VecEnv(num_envs=2, episode_seconds=1.0, wind="paper-5"))
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        mean, std = evaluate_policy(BaselinePolicy(venv), venv, n_eval_episodes=2)
+    assert not w, [str(x.message) for x in w]
+    assert -60.0 < mean < 0.0
+
+
+def test_infos_feed_the_replay_buffer(warm):
+    from tmav_gym.envs import BaselinePolicy
+    from tmav_gym.replay import EpisodeBuffer
+
+    for env_id in ("TetheredHover-v0", "FreeHover-v0"):
+        env = gym.make(env_id, episode_seconds=0.2)
+        policy = BaselinePolicy(env)
+        obs, info = env.reset(seed=0)
+        buf = EpisodeBuffer()
+        buf.append(info)
+        done = False
+        while not done:
+            a, _ = policy.predict(obs)
+            obs, r, term, trunc, info = env.step(a)
+            buf.append(info, action=a, reward=r)
+            done = term or trunc
+        ep = buf.episode()
+        assert ep["position"].shape == (11, 3) and ep["rms_error"].shape == (11,)
+        assert ("tether_nodes" in ep) == (env_id == "TetheredHover-v0")

@@ -1,8 +1,10 @@
 """Compiled per-step kernels shared by the single and the batched hover env.
 
 Every function here is a pure function of arrays. The batched versions run the single-env
-functions in a ``prange`` loop, so environment ``i`` of a batch computes exactly what a single env
-computes. The physics itself is ``sim.advance`` / ``sim.advance_batch``, called from Python.
+functions in a loop over the envs, so environment ``i`` of a batch computes exactly what a single
+env computes. The physics itself is ``sim.advance`` / ``sim.advance_batch`` (parallel over envs),
+called from Python; these kernels are serial (they cost ~2 us per env against the physics' ~45 us,
+and a second parallel region per step is slower whenever the cores are shared).
 
 numba's on-disk cache only watches the file that defines a function, not the files of the
 functions it calls (``sim.py``, ``physics/``, ``control/``), which are being changed by others. So
@@ -38,7 +40,7 @@ _refresh_cache_stamp()
 import math  # noqa: E402
 
 import numpy as np  # noqa: E402
-from numba import njit, prange  # noqa: E402
+from numba import njit  # noqa: E402
 
 from .. import sim  # noqa: E402
 from ..control.saturated import C_F_MAX, C_F_MIN, C_PHI_MAX, saturate_thrust_vector  # noqa: E402
@@ -166,12 +168,13 @@ def prepare_checked(action, state, target, c, e):
     return True, a, cmd
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def prepare_batch(actions, states, targets, c, e):
+    """``prepare`` for N envs (serial: ~0.1 us per env, less than a parallel region's start-up)."""
     n_env = actions.shape[0]
     a = np.empty((n_env, 3))
     cmd = np.empty((n_env, 3))
-    for i in prange(n_env):
+    for i in range(n_env):
         prepare_one(actions[i], states[i], targets[i], c, e, a[i], cmd[i])
     return a, cmd
 
@@ -303,18 +306,22 @@ def observe(state, prev_state, t, p, c, wind, gusts, n, target, action, prev_act
     return obs, rec, nodes
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def observe_batch(states, prev_states, times, p, c, winds, gusts, n, targets, actions, prev_actions, cmds, noise,
                   noise_row, noise_std, obs_high, e, armed, remaining):
     """``observe`` for N envs. Rows of ``states`` that are not finite are replaced (in place) by
     ``prev_states``. ``noise`` is (N, steps + 1, d) (or (N, 1, d) when noise is off), ``noise_row``
-    (N,) picks each env's row."""
+    (N,) picks each env's row.
+
+    Serial on purpose: ~2 us per env, and a second parallel region per step (after
+    ``sim.advance_batch``'s) measured slower whenever the cores are shared (PPO's torch threads,
+    other jobs), because a region waits for its slowest, possibly descheduled, thread."""
     n_env = states.shape[0]
     d = obs_high.shape[0]
     obs = np.empty((n_env, d), dtype=np.float32)
     rec = np.empty((n_env, N_REC))
     nodes = np.empty((n_env, n, 3))
-    for i in prange(n_env):
+    for i in range(n_env):
         observe_one(states[i], prev_states[i], times[i], p, c, winds[i], gusts[i], n, targets[i], actions[i],
                     prev_actions[i], cmds[i], noise[i, noise_row[i]], noise_std, obs_high, e, armed[i],
                     remaining[i], obs[i], rec[i], nodes[i])
@@ -323,14 +330,14 @@ def observe_batch(states, prev_states, times, p, c, winds, gusts, n, targets, ac
     return obs, rec, nodes
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def baseline_actions_batch(states, targets, c, e):
     """The paper's controller as actions: its direct-map inverse (direct mode) or zeros (residual)."""
     n_env = states.shape[0]
     out = np.zeros((n_env, 3))
     if e[E_MODE] == MODE_RESIDUAL:
         return out
-    for i in prange(n_env):
+    for i in range(n_env):
         out[i] = direct_action(sim.baseline_command(states[i], targets[i], c), c)
     return out
 
@@ -342,14 +349,14 @@ def baseline_action(state, target, c, e):
     return direct_action(sim.baseline_command(state, target, c), c)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def baseline_actions_from_obs(obs, targets, c, e, att_matrix):
     """Approximate baseline from observations (float32, possibly noisy): r = e + r_d, v, v_3."""
     n_env = obs.shape[0]
     out = np.zeros((n_env, 3))
     if e[E_MODE] == MODE_RESIDUAL:
         return out
-    for i in prange(n_env):
+    for i in range(n_env):
         pos = np.empty(3)
         vel = np.empty(3)
         for k in range(3):

@@ -4,15 +4,17 @@
 clamps nodes below the ground to z = 0. Near the paper's target (r_d = [0, 0, 10] m with a 10 m
 tether) the free catenary usually dips below the anchor, and the clamped shape is far from
 equilibrium (elements stretched to 1e5 N). This module keeps ``sim.initial_state`` where its
-catenary is valid and otherwise builds the equilibrium with the tether resting on the ground:
+catenary is valid (unbalanced node force below ``RESIDUAL_TOL``) and otherwise builds the
+equilibrium with the tether resting on the ground, trying in this order:
 
-1. *touchdown*: a straight run on the ground from the anchor, carrying the horizontal tension H,
+1. *drape* (H = 0): the tether hangs straight down from the vehicle, each element stretched by the
+   weight below it, down to a node less than one element above the ground; one slack element to
+   a node on the ground; the rest lies slack on the ground (an arc, or a straight run) back to the
+   anchor. Fits most starts near the paper's target.
+2. *touchdown*: a straight run on the ground from the anchor, carrying the horizontal tension H,
    then a catenary. Same recursion as ``sim._chain_end`` with element e carrying
    (H, max(V0 + e w, 0)): elements with V0 + e w < 0 lie flat, the touchdown node is partly
    carried by the ground; damped Newton on (H, V0).
-2. *drape* (H = 0): the tether hangs straight down from the vehicle, each element stretched by the
-   weight below it, down to a node less than one element above the ground; one slack element to
-   the ground below it; the rest lies slack on the ground along an arc back to the anchor.
 
 Both are exact static equilibria of the lumped model in still air with tension-only elements and
 the frictionless ground (``tether.tension_only`` and ``tether.ground`` on, the defaults); with
@@ -80,7 +82,7 @@ def _touchdown_newton(D, Z, L, w, ea, ne, H, V0):
     w_total = w * ne
     x, z, xh, xv, zh, zv = _ground_chain_end(H, V0, L / ne, w, ea, ne)
     res = math.hypot(x - D, z - Z)
-    for _ in range(300):
+    for _ in range(80):
         if res < 1e-11 * L:
             break
         det = xh * zv - xv * zh
@@ -99,6 +101,8 @@ def _touchdown_newton(D, Z, L, w, ea, ne, H, V0):
             if r1 < res or step < 1e-14:
                 break
             step *= 0.5
+        if not r1 < res:  # stalled
+            break
         H += step * dH
         V0 += step * dV
         x, z, xh, xv, zh, zv, res = x1, z1, xh1, xv1, zh1, zv1, r1
@@ -247,7 +251,7 @@ def start_state(position, velocity, *, params: np.ndarray, n_nodes: int) -> np.n
     """``sim.initial_state`` with the tether in a static equilibrium that may rest on the ground.
 
     ``sim.initial_state``'s shape is kept when it is an equilibrium (unbalanced force below
-    ``RESIDUAL_TOL``); otherwise the touchdown, then the drape shape; failing all, the candidate
+    ``RESIDUAL_TOL``); otherwise the drape, then the touchdown shape; failing all, the candidate
     with the smallest unbalanced force.
     """
     y = sim.initial_state(position, velocity, params=params, n_nodes=n_nodes)
@@ -270,20 +274,19 @@ def start_state(position, velocity, *, params: np.ndarray, n_nodes: int) -> np.n
     best = None
     D = math.hypot(top[0], top[1])
     ex, ey = (top[0] / D, top[1] / D) if D > 1e-9 else (1.0, 0.0)
-    cands = []
-    if D > 1e-6:
-        ok, H, V0 = touchdown_chain(D, float(top[2]), L, w, ea, ne)
-        if ok:
-            cands.append(touchdown_nodes(H, V0, ex, ey, l_u, w, ea, ne))
+    # the drape is cheap and fits most starts near the target; the touchdown Newton covers the rest
     drape = drape_nodes(top, L, w, ea, ne)
     if drape is not None:
-        cands.append(drape)
-    for cand in cands:
-        r = static_residual(cand, top, L, w, ea)
+        r = static_residual(drape, top, L, w, ea)
         if r < best_res:
-            best, best_res = cand, r
-            if r < RESIDUAL_TOL:
-                break
+            best, best_res = drape, r
+    if best_res >= RESIDUAL_TOL and D > 1e-6:
+        ok, H, V0 = touchdown_chain(D, float(top[2]), L, w, ea, ne)
+        if ok:
+            cand = touchdown_nodes(H, V0, ex, ey, l_u, w, ea, ne)
+            r = static_residual(cand, top, L, w, ea)
+            if r < best_res:
+                best, best_res = cand, r
     if best is not None:
         y[S_NODES:S_NODES + 3 * n_int] = best.ravel()
     return y

@@ -130,7 +130,12 @@ class TetheredHoverSB3VecEnv(VecEnv):
         return [method(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
 
     def env_is_wrapped(self, wrapper_class, indices: VecEnvIndices = None) -> list[bool]:
-        return [False for _ in self._get_indices(indices)]
+        """True only for SB3's ``Monitor``: the envs write its ``episode`` infos themselves (so
+        ``evaluate_policy`` reads the true episode returns and does not warn)."""
+        from stable_baselines3.common.monitor import Monitor
+
+        flag = isinstance(wrapper_class, type) and issubclass(Monitor, wrapper_class)
+        return [flag for _ in self._get_indices(indices)]
 
     def _get_indices(self, indices: VecEnvIndices) -> Sequence[int]:
         if indices is None:

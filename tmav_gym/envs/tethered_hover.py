@@ -121,8 +121,9 @@ class TetheredHoverEnv(gym.Env):
     ``start="near_target"`` (default): the vehicle at ``r_d + U(-1, 1)^3 * start_position_noise``
     (0.5 m per axis) with velocity ``U(-1, 1)^3 * start_velocity_noise`` (0.5 m/s), level and at
     rest in rotation; a start beyond the tether's reach (``|r| > L``) is pulled radially onto
-    ``|r| = L``. The tether hangs in its static equilibrium for that start (interior nodes at
-    rest). Zero noise is allowed. ``start="takeoff"``: the paper's start, on the ground at the
+    ``|r| = L``. The tether is in its static equilibrium (still air) for that start, resting
+    partly on the ground where it must (near r_d it mostly hangs straight down with its lower end
+    on the ground; ``tmav_gym/envs/_start.py``), interior nodes at rest. Zero noise is allowed. ``start="takeoff"``: the paper's start, on the ground at the
     anchor, the tether coiled on the ground (no draws).
 
     ## Episode End

@@ -18,7 +18,6 @@ each env's own generator, as repeated ``reset()`` calls of a single env do.
 
 from __future__ import annotations
 
-import math
 from typing import Any, Sequence
 
 import gymnasium as gym

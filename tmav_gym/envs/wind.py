@@ -1,9 +1,10 @@
 """Wind specifications for the hover envs: small objects with one method, ``sample``.
 
-``spec.sample(rng, duration)`` draws one episode's wind from ``rng`` (the env's ``np_random``) and
-returns ``(wind, gusts)``: the wind vector laid out as in :mod:`tmav_gym.physics.params` (``W_*``:
-mean xyz, one sinusoid's amplitude / frequency / phase / horizontal direction, gust spacing) and
-an ``(m, 3)`` gust series in m/s (``(0, 3)`` for none). The simulator applies the wind, uniform in
+``spec.sample(rng, duration=10.0)`` draws one episode's wind from ``rng`` (the env's
+``np_random``; ``duration`` in s is how long a gust series must last) and returns
+``(wind, gusts)``: the wind vector laid out as in :mod:`tmav_gym.physics.params` (``W_*``: mean
+xyz, one sinusoid's amplitude / frequency / phase / horizontal direction, gust spacing) and an
+``(m, 3)`` gust series in m/s (``(0, 3)`` for none). The simulator applies the wind, uniform in
 space, to the frame and to every tether element.
 
 Specs (all frozen dataclasses, picklable):
@@ -66,7 +67,7 @@ _NO_GUSTS = np.zeros((0, 3))
 class WindSpec(Protocol):
     """Anything with ``sample(rng, duration) -> (wind (N_WIND,), gusts (m, 3))``."""
 
-    def sample(self, rng: np.random.Generator, duration: float) -> tuple[np.ndarray, np.ndarray]: ...
+    def sample(self, rng: np.random.Generator, duration: float = 10.0) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 def _finite(name: str, value: Any) -> float:
@@ -121,7 +122,7 @@ def _wind_vector(mean, amplitude, frequency, phase, direction) -> np.ndarray:
 class NoWind:
     """Still air."""
 
-    def sample(self, rng: np.random.Generator, duration: float) -> tuple[np.ndarray, np.ndarray]:
+    def sample(self, rng: np.random.Generator, duration: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros(N_WIND), _NO_GUSTS.copy()
 
 
@@ -148,7 +149,7 @@ class SinusoidWind:
         _finite("wind.direction", self.direction)
         object.__setattr__(self, "mean", _vector3("wind.mean", self.mean))
 
-    def sample(self, rng: np.random.Generator, duration: float) -> tuple[np.ndarray, np.ndarray]:
+    def sample(self, rng: np.random.Generator, duration: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
         return _wind_vector(self.mean, self.amplitude, self.frequency, self.phase, self.direction), _NO_GUSTS.copy()
 
 
@@ -184,7 +185,7 @@ class RandomSinusoidWind:
         object.__setattr__(self, "mean_direction", _range("wind.mean_direction", self.mean_direction))
         object.__setattr__(self, "mean", _vector3("wind.mean", self.mean))
 
-    def sample(self, rng: np.random.Generator, duration: float) -> tuple[np.ndarray, np.ndarray]:
+    def sample(self, rng: np.random.Generator, duration: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
         u = rng.uniform(size=6)
         amp, freq, phase, direc, ms, md = (
             lo + (hi - lo) * x
@@ -228,7 +229,7 @@ class DrydenWind:
         if _finite("turbulence.dt", self.dt) <= 0.0:
             raise ValueError(f"turbulence.dt must be > 0, got {self.dt!r}")
 
-    def sample(self, rng: np.random.Generator, duration: float) -> tuple[np.ndarray, np.ndarray]:
+    def sample(self, rng: np.random.Generator, duration: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
         w, _ = self.base.sample(rng, duration)
         mean_h = math.hypot(w[W_MEAN_X], w[W_MEAN_Y])
         if self.airspeed is None:
