@@ -151,7 +151,11 @@ def plot(results: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-def cli(args) -> int:
+def cli(argv: list[str] | None = None) -> int:
+    """``tmav evaluate [options]``."""
+    parser = argparse.ArgumentParser(prog="tmav evaluate", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_arguments(parser)
+    args = parser.parse_args(argv)
     results = evaluate(args.policies, tuple(args.configs), args.paper_episodes, args.random_episodes)
     out = Path(args.out)
     write_csv(results, out / "evaluation.csv")
@@ -174,6 +178,4 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_arguments(parser)
-    raise SystemExit(cli(parser.parse_args()))
+    raise SystemExit(cli())

@@ -251,7 +251,11 @@ def _cpu() -> str:
     return cpu_name()
 
 
-def cli(args) -> int:
+def cli(argv: list[str] | None = None) -> int:
+    """``tmav train CONFIG [options]``."""
+    parser = argparse.ArgumentParser(prog="tmav train", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_arguments(parser)
+    args = parser.parse_args(argv)
     train(args.config, out=args.out, timesteps=args.timesteps, resume=args.resume, progress_bar=not args.no_progress)
     return 0
 
@@ -265,6 +269,4 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_arguments(parser)
-    raise SystemExit(cli(parser.parse_args()))
+    raise SystemExit(cli())

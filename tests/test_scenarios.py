@@ -206,7 +206,7 @@ def test_every_subcommand_is_in_the_parser():
     assert cli.DELEGATED["bench"][:2] == ("tmav_gym.bench", "main")
     assert cli.DELEGATED["train"][:2] == ("agents.train_ppo", "cli")
     assert cli.DELEGATED["evaluate"][:2] == ("agents.evaluate", "cli")
-    assert cli.DELEGATED["replay"][:2] == ("tmav_gym.replay", "cli")
+    assert cli.DELEGATED["replay"][:2] == ("agents.replay", "cli")
 
 
 def test_help_is_lazy():

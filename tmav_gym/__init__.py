@@ -4,7 +4,7 @@ Importing the package registers the Gymnasium ids ``TetheredHover-v0`` and ``Fre
 (``tethered=False``), so ``gymnasium.make("TetheredHover-v0")`` works after ``import tmav_gym``
 and ``gymnasium.make("tmav_gym:TetheredHover-v0")`` works without it (Gymnasium imports the
 module named before the colon). Both ids have a ``vector_entry_point``:
-``gymnasium.make_vec("TetheredHover-v0", num_envs=N, vectorization_mode="vector_entrypoint")``
+``gymnasium.make_vec("TetheredHover-v0", num_envs=N, vectorization_mode="vector_entry_point")``
 gives the batched :class:`tmav_gym.envs.TetheredHoverVectorEnv`. Nothing heavy (numba, the
 kernels) is imported until an env is made.
 """

@@ -92,9 +92,17 @@ def run(num_envs: int = 1024, quick: bool = False) -> dict:
     return res
 
 
-def main(args) -> int:
-    res = run(num_envs=getattr(args, "num_envs", 1024), quick=getattr(args, "quick", False))
-    if getattr(args, "json", False):
+def main(argv: list[str] | None = None) -> int:
+    """``tmav bench [--json] [--quick] [--num-envs N]``."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="tmav bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--json", action="store_true", help="print only JSON on stdout")
+    ap.add_argument("--quick", action="store_true", help="shorter timing runs")
+    ap.add_argument("--num-envs", type=int, default=1024, help="batch size of the vector-env figure")
+    args = ap.parse_args(argv)
+    res = run(num_envs=args.num_envs, quick=args.quick)
+    if args.json:
         print(json.dumps(res, indent=2))
         return 0
     m = res["machine"]

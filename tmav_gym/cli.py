@@ -19,7 +19,7 @@ DELEGATED = {
     "bench": ("tmav_gym.bench", "main", "speed benchmarks of the simulator kernels"),
     "train": ("agents.train_ppo", "cli", "train a PPO agent"),
     "evaluate": ("agents.evaluate", "cli", "evaluate agents against the paper's controller"),
-    "replay": ("tmav_gym.replay", "cli", "replay episodes in Rerun"),
+    "replay": ("agents.replay", "cli", "replay episodes in Rerun"),
 }
 
 
@@ -54,7 +54,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--attitude", choices=("geometric", "ideal"), default=None,
                     help="attitude loop (default: the config's, geometric for the paper's defaults)")
     rp.add_argument("--config", metavar="FILE", default=None,
-                    help="TOML config (e.g. configs/paper.toml, configs/accurate.toml); default: the paper")
+                    help="TOML config (e.g. configs/paper.toml); default: the paper's values, accurate integrator")
+    rp.add_argument("--fast", action="store_true",
+                    help="the fast default 2 ms integrator instead of the accurate one (not converged in the tethered hover)")
     rp.add_argument("--duration", type=_positive_float, default=None, metavar="S",
                     help="seconds per case (default 10, the paper's; shorter runs are for quick checks)")
     rp.add_argument("--hover-start", type=float, default=None, metavar="S",
@@ -97,9 +99,9 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     import json
 
     from . import scenarios
-    from .config import ConfigError, load_config
+    from .config import ConfigError, SimConfig, load_config
 
-    base = None
+    base = SimConfig() if args.fast else None
     if args.config is not None:
         try:
             base = load_config(args.config)

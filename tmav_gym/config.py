@@ -109,7 +109,7 @@ class TetherParams:
             _positive(f"tether.{name}", getattr(self, name))
         _non_negative("tether.damping", self.damping)
         _non_negative("tether.drag_coefficient", self.drag_coefficient)
-        if isinstance(self.n_nodes, bool) or not isinstance(self.n_nodes, int) or self.n_nodes < 2:
+        if isinstance(self.n_nodes, (bool, np.bool_)) or not isinstance(self.n_nodes, (int, np.integer)) or self.n_nodes < 2:
             raise ConfigError(f"tether.n_nodes must be an integer >= 2 (anchor and vehicle), got {self.n_nodes!r}")
 
 
@@ -174,7 +174,7 @@ class SimParams:
 
     def validate(self) -> None:
         _positive("sim.sim_dt", self.sim_dt)
-        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
+        if isinstance(self.substeps, (bool, np.bool_)) or not isinstance(self.substeps, (int, np.integer)) or self.substeps < 1:
             raise ConfigError(f"sim.substeps must be an integer >= 1, got {self.substeps!r}")
         if self.integrator not in ("fixed", "accurate"):
             raise ConfigError(f"sim.integrator must be 'fixed' or 'accurate', got {self.integrator!r}")
@@ -267,8 +267,9 @@ def _coerce(section: str, cls: type, values: dict) -> Any:
             if not isinstance(value, bool):
                 raise ConfigError(f"{where} must be true or false, got {value!r}")
         elif isinstance(default, int):
-            if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
                 raise ConfigError(f"{where} must be an integer, got {value!r}")
+            value = int(value)
         elif isinstance(default, float):
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ConfigError(f"{where} must be a number, got {value!r}")

@@ -91,24 +91,23 @@ def sinusoidal_wind(amplitude: float, frequency: float = WIND_FREQUENCY, phase: 
 NO_GUSTS = np.zeros((0, 3))
 
 
-def kernel_settings(cfg: SimConfig) -> tuple[float, int, Any]:
-    """(physics step h in s, integrator code, last argument) for the ``sim`` kernels.
-
-    The last kernel argument is the accurate mode's setting (``sim.substeps``; older configs named
-    it ``tolerance`` or ``min_substep``), passed with its own type.
-    """
+def kernel_settings(cfg: SimConfig) -> tuple[float, int, int]:
+    """(physics step h in s, integrator code, accurate sub-steps) for the ``sim`` kernels."""
     code = sim.INTEGRATOR_ACCURATE if cfg.sim.integrator == "accurate" else sim.INTEGRATOR_FIXED
-    for name in ("substeps", "tolerance", "min_substep"):
-        if hasattr(cfg.sim, name):
-            return cfg.sim.sim_dt, code, getattr(cfg.sim, name)
-    raise AttributeError("SimParams has none of substeps / tolerance / min_substep")
+    return cfg.sim.sim_dt, code, cfg.sim.substeps
+
+
+def paper_config() -> SimConfig:
+    """The paper's parameters with the accurate integrator: the 2 ms step alone is not converged in
+    the slack-and-snap hover (``benchmarks/accuracy.py``), and these are the numbers people compare."""
+    return SimConfig().replace(sim={"integrator": "accurate"})
 
 
 def case_config(config: str, attitude: str | None = "geometric", base: SimConfig | None = None) -> SimConfig:
-    """The simulator configuration of a case: ``base`` (default: the paper) in free or tethered flight."""
+    """The simulator configuration of a case: ``base`` (default: ``paper_config()``) in free or tethered flight."""
     if config not in CONFIGS:
         raise ValueError(f"config must be 'free' or 'tethered', got {config!r}")
-    cfg = base if base is not None else SimConfig()
+    cfg = base if base is not None else paper_config()
     over: dict[str, Any] = {"tethered": config == "tethered"}
     if attitude is not None:
         over["attitude"] = {"mode": attitude}
@@ -208,7 +207,7 @@ def run_case(
     """
     cfg = case_config(config, attitude, base_config)
     p, c, n = cfg.params_array(), cfg.controller_array(), cfg.n_nodes
-    h, integrator, tol = kernel_settings(cfg)
+    h, integrator, substeps = kernel_settings(cfg)
     n_steps = int(round(duration / h))
     if n_steps < 1:
         raise ValueError(f"duration {duration} s is shorter than one step of {h} s")
@@ -216,7 +215,7 @@ def run_case(
     target_arr = np.asarray(target, dtype=float)
     state0 = sim.initial_state(np.asarray(start, dtype=float), params=p, n_nodes=n)
     states, forces = sim.run_baseline(state0, target_arr, 0.0, h, n_steps, ctrl_every, p, c, wind, NO_GUSTS, n,
-                                      integrator, tol)
+                                      integrator, substeps)
     t = np.arange(n_steps + 1) * h
     pos = states[:, P.S_POS:P.S_POS + 3].copy()
     err = pos - target_arr
@@ -283,12 +282,12 @@ def tether_shape(
         start = target
     cfg = case_config("tethered", attitude, base_config).replace(tether={"n_nodes": int(n_nodes)})
     p, c, n = cfg.params_array(), cfg.controller_array(), cfg.n_nodes
-    h, integrator, tol = kernel_settings(cfg)
+    h, integrator, substeps = kernel_settings(cfg)
     n_steps = max(int(round(settle / h)), 1)
     wind = sinusoidal_wind(0.0, mean=(float(wind_speed), 0.0, 0.0))
     state0 = sim.initial_state(np.asarray(start, dtype=float), params=p, n_nodes=n)
     states, _ = sim.run_baseline(state0, np.asarray(target, dtype=float), 0.0, h, n_steps, 1, p, c, wind,
-                                 NO_GUSTS, n, integrator, tol)
+                                 NO_GUSTS, n, integrator, substeps)
     last = max(int(round(1.0 / h)), 1)
     nf = n - 2
     tail = states[-last:]
@@ -540,8 +539,8 @@ def format_table(rep: Reproduction) -> str:
     lines.append("  (hover about mean: eq 26 RMS of the error minus its hover-window mean, i.e. the oscillation; "
                  "settled by: |e_z - e_z(end)| < 2 % of the climb from then on)")
     if s.get("integrator") == "fixed" and any(r.config == "tethered" for r in rep.cases):
-        lines.append("  note: the fixed step does not resolve the tether's slack/taut snaps; for step-converged "
-                     "tethered values use --config configs/accurate.toml")
+        lines.append("  note: the fixed 2 ms step (--fast) is not converged in the tethered hover; "
+                     "drop --fast for the accurate integrator")
     lines.append("")
     lines.append(f"Fig. 5 ({FIG5_NODES} nodes, constant X wind, after {s.get('fig5_settle')} s holding [0,0,10]):")
     lines.append(f"{'wind [m/s]':>11}{'last node z [m]':>17}{'last node x [m]':>17}{'max speed last 1 s':>20}")

@@ -20,6 +20,7 @@ from .control.saturated import (  # noqa: F401
     saturate_thrust_vector,
     saturated_thrust_vector,
 )
+from .physics.statics import ground_coil, static_tether
 from .physics.integrate import (  # noqa: F401
     _step_fixed_inplace,
     _step_substepped_inplace,
@@ -30,13 +31,10 @@ from .physics.integrate import (  # noqa: F401
 )
 from .physics.params import (
     FASTMATH,
-    P_EA,
-    P_GRAVITY,
-    P_GROUND_ON,
-    P_LINEAR_DENSITY,
     P_TETHER_LENGTH,
     P_TETHER_ON,
     S_NODES,
+    S_OMEGA,
     S_POS,
     S_QUAT,
     S_VEL,
@@ -49,7 +47,7 @@ INTEGRATOR_ACCURATE = 1
 BATCH_CHUNK = 8  # environments per parallel iteration of advance_batch
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _physics_step_inplace(y, thrust_cmd, t, h, p, wind, gusts, n, integrator, accurate_substeps, ws):
     """``physics_step`` on y in place, with a ``_workspace`` reused across steps."""
     f, tau0, tau1, tau2 = _attitude_wrench4(y, thrust_cmd, p)
@@ -157,115 +155,6 @@ def run_baseline(state0, target, t0, h, n_steps, ctrl_every, p, c, wind, gusts, 
 # ---- initial states ---------------------------------------------------------------------------
 
 
-@njit(cache=True, fastmath=FASTMATH)
-def _chain_end(H, V0, p, n):
-    """End (horizontal x, vertical z) of the static lumped chain with anchor force (H, V0), and its
-    Jacobian d(x, z)/d(H, V0). Element e carries (H, V0 + e w) and stretches by its tension (eq 8)."""
-    ne = n - 1
-    l_u = p[P_TETHER_LENGTH] / ne
-    w_node = p[P_LINEAR_DENSITY] * l_u * p[P_GRAVITY]
-    ea = p[P_EA]
-    x = z = xh = xv = zh = zv = 0.0
-    for e in range(ne):
-        tv = V0 + e * w_node
-        tn = math.sqrt(H * H + tv * tv)
-        t3 = tn * tn * tn
-        x += l_u * H / tn + l_u * H / ea
-        z += l_u * tv / tn + l_u * tv / ea
-        xh += l_u * tv * tv / t3 + l_u / ea
-        xv += -l_u * H * tv / t3
-        zh += -l_u * H * tv / t3
-        zv += l_u * H * H / t3 + l_u / ea
-    return x, z, xh, xv, zh, zv
-
-
-@njit(cache=True, fastmath=FASTMATH)
-def static_chain(top, p, n):
-    """Interior node positions (n-2, 3) of the lumped tether hanging in still air from O to ``top``.
-
-    Eq 16 at rest: with anchor force (H, V0), element e carries (H, V0 + e w), w one node's weight;
-    damped Newton on (H, V0) matches the chain's end to ``top``. A top right above the anchor gets
-    a 1 cm horizontal offset in the shape (a chain has no unique plane there).
-    """
-    ne = n - 1
-    L = p[P_TETHER_LENGTH]
-    w_total = p[P_LINEAR_DENSITY] * L * p[P_GRAVITY]
-    D = math.sqrt(top[0] * top[0] + top[1] * top[1])
-    Z = top[2]
-    if D < 1e-2:
-        ex, ey, D = 1.0, 0.0, 1e-2
-    else:
-        ex, ey = top[0] / D, top[1] / D
-    chord = math.sqrt(D * D + Z * Z)
-    if chord >= L:
-        T = p[P_EA] * (chord / L - 1.0) + 0.5 * w_total
-        H = T * D / chord
-        V0 = T * Z / chord - 0.5 * w_total
-    else:
-        # continuous-catenary starting guess (as in MAP / FAST): L^2 - Z^2 = D^2 sinh^2(lam)/lam^2
-        ratio = (L * L - Z * Z) / (D * D)
-        lam = math.sqrt(3.0 * (ratio - 1.0)) if ratio > 1.0 + 1e-9 else 0.2
-        lam = min(max(lam, 1e-3), 50.0)
-        wl = w_total / L
-        H = wl * D / (2.0 * lam)
-        V0 = 0.5 * wl * (Z / math.tanh(lam) + L) - w_total
-    x, z, xh, xv, zh, zv = _chain_end(H, V0, p, n)
-    res = math.hypot(x - D, z - Z)
-    for _ in range(200):
-        if res < 1e-12 * L:
-            break
-        det = xh * zv - xv * zh
-        if det == 0.0:
-            break
-        dH = -(zv * (x - D) - xv * (z - Z)) / det
-        dV = -(-zh * (x - D) + xh * (z - Z)) / det
-        step = 1.0
-        while H + step * dH <= 0.0:
-            step *= 0.5
-        # backtrack until the residual falls
-        for _ls in range(40):
-            x1, z1, xh1, xv1, zh1, zv1 = _chain_end(H + step * dH, V0 + step * dV, p, n)
-            r1 = math.hypot(x1 - D, z1 - Z)
-            if r1 < res or step < 1e-12:
-                break
-            step *= 0.5
-        H += step * dH
-        V0 += step * dV
-        x, z, xh, xv, zh, zv, res = x1, z1, xh1, xv1, zh1, zv1, r1
-    l_u = L / ne
-    w_node = p[P_LINEAR_DENSITY] * l_u * p[P_GRAVITY]
-    out = np.empty((max(n - 2, 0), 3))
-    x = z = 0.0
-    for e in range(ne - 1):
-        tv = V0 + e * w_node
-        tn = math.sqrt(H * H + tv * tv)
-        ls = l_u * (1.0 + tn / p[P_EA])
-        x += ls * H / tn
-        z += ls * tv / tn
-        out[e, 0] = x * ex
-        out[e, 1] = x * ey
-        out[e, 2] = z
-    if p[P_GROUND_ON] != 0.0:
-        for i in range(n - 2):
-            out[i, 2] = max(out[i, 2], 0.0)
-    return out
-
-
-@njit(cache=True, fastmath=FASTMATH)
-def ground_coil(p, n):
-    """Interior nodes of a tether lying slack on the ground in a circle through O (the vehicle at O)."""
-    ne = n - 1
-    L = p[P_TETHER_LENGTH]
-    # chords of a circle of circumference L*0.98 are all shorter than l_u: every element slack
-    radius = 0.98 * L / (2.0 * math.pi)
-    out = np.zeros((max(n - 2, 0), 3))
-    for i in range(n - 2):
-        a = 2.0 * math.pi * (i + 1) / ne
-        out[i, 0] = radius * math.sin(a)
-        out[i, 1] = radius * (1.0 - math.cos(a))
-    return out
-
-
 def initial_state(
     position,
     velocity=(0.0, 0.0, 0.0),
@@ -275,7 +164,8 @@ def initial_state(
     quaternion=(1.0, 0.0, 0.0, 0.0),
     omega=(0.0, 0.0, 0.0),
 ) -> np.ndarray:
-    """A state with the vehicle at ``position`` (m) and the tether at rest in its static shape.
+    """A state with the vehicle at ``position`` (m) and the tether at rest in its static shape
+    (``physics.statics.static_tether``: hanging, draped or partly on the ground).
 
     A vehicle on the ground at the anchor gets the tether coiled on the ground (the paper's start).
     Interior nodes start at rest even when the vehicle moves.
@@ -284,13 +174,13 @@ def initial_state(
     y[S_POS:S_POS + 3] = position
     y[S_VEL:S_VEL + 3] = velocity
     y[S_QUAT:S_QUAT + 4] = quaternion
-    y[10:13] = omega
+    y[S_OMEGA:S_OMEGA + 3] = omega
     if n_nodes > 2 and params[P_TETHER_ON] != 0.0:
         top = np.asarray(position, dtype=np.float64)
         if np.hypot(top[0], top[1]) < 1e-6 and top[2] < 1e-6:
-            nodes = ground_coil(params, n_nodes)
+            nodes = ground_coil(params[P_TETHER_LENGTH], n_nodes - 1)
         else:
-            nodes = static_chain(top, params, n_nodes)
+            nodes = static_tether(top, params, n_nodes)
         y[S_NODES:S_NODES + 3 * (n_nodes - 2)] = nodes.ravel()
     return y
 
@@ -301,7 +191,8 @@ def initial_state(
 @njit(cache=True, fastmath=FASTMATH, parallel=True)
 def advance_batch(states, thrust_cmds, times, h, n_substeps, p, c, winds, gusts, n, integrator, accurate_substeps):
     """``advance`` for a batch: states (N, m), commands (N, 3), times (N,), winds (N, N_WIND),
-    gusts (N, k, 3). One environment per parallel iteration; returns new states (N, m)."""
+    gusts (N, k, 3). Parallel over chunks of BATCH_CHUNK environments, each chunk with one workspace;
+    returns new states (N, m)."""
     n_env = states.shape[0]
     m = states.shape[1]
     out = np.empty_like(states)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from tmav_gym.config import SimConfig
-from tmav_gym.envs._start import RESIDUAL_TOL, start_state, static_residual
+from tmav_gym.physics.statics import RESIDUAL_TOL, static_residual
+from tmav_gym.sim import initial_state
 from tmav_gym.physics.params import P_EA, P_GRAVITY, P_LINEAR_DENSITY, P_TETHER_LENGTH, S_NODES
 
 
@@ -22,7 +23,7 @@ def test_start_shapes_are_static_equilibria(n_nodes):
         if D * D + Z * Z > L * L:
             continue
         top = np.array([D * math.cos(a), D * math.sin(a), Z])
-        y = start_state(top, np.zeros(3), params=p, n_nodes=n_nodes)
+        y = initial_state(top, np.zeros(3), params=p, n_nodes=n_nodes)
         nodes = y[S_NODES:S_NODES + 3 * (n_nodes - 2)].reshape(-1, 3)
         assert np.all(nodes[:, 2] >= 0.0)
         seg = np.linalg.norm(np.diff(np.vstack([np.zeros(3), nodes, top]), axis=0), axis=1)

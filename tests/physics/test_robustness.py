@@ -76,13 +76,8 @@ def random_runs(cfg: SimConfig, rng, n_runs: int):
             kind_i = "air"
         kind[i] = kind_i
         y = sim.initial_state(pos, vel, params=p, n_nodes=n, quaternion=q, omega=w)
-        if cfg.tethered and not plausible_tether(y, n, L):
-            # sim.static_chain gives NaN or an over-stretched shape for some slack tops (a simulator
-            # bug, exposed in test_statics.py): start such runs with the tether straight from the
-            # anchor to the vehicle, at rest (all slack), so that this test is about the stepping
-            y[P.S_NODES:P.S_NODES + 3 * (n - 2)] = np.outer(np.linspace(0.0, 1.0, n)[1:-1], pos).ravel()
-            y[P.S_NODES + 3 * (n - 2):] = 0.0
-            kind[i] += "/straight"
+        if cfg.tethered:
+            assert plausible_tether(y, n, L), (pos, kind_i)  # every start is the simulator's own
         states[i] = y
         # wind: |mean| + amplitude <= 15 m/s, both horizontal, any direction
         total = rng.uniform(0.0, WIND_MAX)
@@ -151,8 +146,6 @@ def _check(cfg, seed, n_runs, duration=DURATION):
 def test_no_nan_over_1000_random_tethered_runs():
     kind = _check(SimConfig(), SEED, N_RUNS)
     assert len(kind) == 1000
-    # most starts are the simulator's own (125 of these 1000 hit the static_chain bug)
-    assert sum(k.endswith("/straight") for k in kind) < 250
     assert sum(k.startswith("ground") for k in kind) == 500 and sum(k.startswith("air") for k in kind) == 500
 
 

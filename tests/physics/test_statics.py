@@ -3,7 +3,7 @@ textbook equations, sharing no code with the simulator).
 
 Case: no wind, the vehicle held at [2, 0, 9.5] m (the 10 m tether sags), no ground.
 
-* ``sim.static_chain``: with 40 elements (41 nodes) every node within 1 cm of the catenary and the
+* ``physics.statics.static_tether``: with 40 elements (41 nodes) every node within 1 cm of the catenary and the
   force at the vehicle within 1 % of the catenary's top tension; the largest deviation shrinks as
   1/n^2 with the element count (a lumped chain is not the continuous cable: with 9 nodes it sits
   about 8 cm off, which is discretisation, not error).
@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from tmav_gym import sim
+from tmav_gym.physics.statics import static_tether
 from tmav_gym.config import SimConfig
 from tmav_gym.physics import params as P
 from tmav_gym.scenarios import kernel_settings
@@ -67,7 +68,7 @@ def static_nodes(n_nodes: int) -> tuple[np.ndarray, np.ndarray]:
     p = cfg.params_array()
     y = sim.initial_state(TOP, params=p, n_nodes=n_nodes)
     interior = y[P.S_NODES:P.S_NODES + 3 * (n_nodes - 2)].reshape(-1, 3)
-    np.testing.assert_allclose(interior, sim.static_chain(TOP, p, n_nodes), atol=1e-14)
+    np.testing.assert_allclose(interior, static_tether(TOP, p, n_nodes), atol=1e-14)
     force, _, _, nodes = sim.tether_readout(y, 0.0, p, NO_WIND, NO_GUSTS, n_nodes)
     return np.asarray(nodes), np.asarray(force)
 
@@ -147,7 +148,7 @@ def test_dynamic_settle_41_nodes_converges_to_the_catenary(cat, integrator):
     assert np.linalg.norm(top - TOP) < 1e-4  # held
     force, _, _, nodes = sim.tether_readout(y, 0.0, p, NO_WIND, NO_GUSTS, n)
     assert cat.distance_to_curve(nodes).max() < 0.01
-    ref = np.vstack([[0.0, 0.0, 0.0], sim.static_chain(top, p, n), top])
+    ref = np.vstack([[0.0, 0.0, 0.0], static_tether(top, p, n), top])
     assert np.linalg.norm(nodes - ref, axis=1).max() < 0.003
     assert np.linalg.norm(force) == pytest.approx(cat["tension_top"], rel=0.01)
     speed = np.abs(y[P.S_NODES + 3 * nf:P.S_NODES + 6 * nf]).max()
@@ -160,7 +161,7 @@ def test_dynamic_settle_9_nodes_matches_the_lumped_statics_not_the_catenary(cat)
     y, p = hold_and_settle(perturbed(n), n, 60.0, sim.INTEGRATOR_FIXED)
     top = y[P.S_POS:P.S_POS + 3]
     _, _, _, nodes = sim.tether_readout(y, 0.0, p, NO_WIND, NO_GUSTS, n)
-    ref = np.vstack([[0.0, 0.0, 0.0], sim.static_chain(top, p, n), top])
+    ref = np.vstack([[0.0, 0.0, 0.0], static_tether(top, p, n), top])
     assert np.linalg.norm(nodes - ref, axis=1).max() < 0.003
     assert cat.distance_to_curve(nodes).max() > 0.03
 
@@ -200,10 +201,10 @@ def test_tether_energy_never_grows_with_the_vehicle_held():
 
 
 def equilibrium_residual(top, n_nodes: int) -> tuple[float, float]:
-    """(largest net force on an interior node (N), largest strain) of ``sim.static_chain``'s shape,
+    """(largest net force on an interior node (N), largest strain) of ``physics.statics.static_tether``'s shape,
     with Hooke's law on stretched elements (eq 8), no force on slack ones, and the nodes' weight."""
     p = config(n_nodes).params_array()
-    x = sim.static_chain(np.asarray(top, float), p, n_nodes)
+    x = static_tether(np.asarray(top, float), p, n_nodes)
     if not np.all(np.isfinite(x)):
         return math.inf, math.inf
     pts = np.vstack([[0.0, 0.0, 0.0], x, top])
@@ -230,29 +231,24 @@ def test_static_chain_is_an_equilibrium(top, n_nodes):
     assert res < MAX_RESIDUAL and strain < MAX_STRAIN
 
 
-# Simulator bug (tmav_gym/sim.py, static_chain): the damped Newton on (H, V0) fails when the tether
-# has a lot of slack over a small horizontal span, and returns NaN, an over-stretched shape or an
-# unconverged one. sim.initial_state uses it, so such starts are NaN or explode.
-STATIC_CHAIN_BUG = "sim.static_chain fails for slack tops with a small horizontal span (NaN / over-stretched / unconverged)"
-
-
-@pytest.mark.xfail(strict=True, reason=STATIC_CHAIN_BUG)
+# Slack tops over a small horizontal span: no fully stretched catenary exists there; the tether
+# hangs in strands joined by a slack element (``hanging_strands``), or the stretched chain needs
+# another Newton start. These once gave NaN or over-stretched shapes.
 @pytest.mark.parametrize("top, n_nodes", [
-    ((0.3, 0.0, 2.0), 9),  # NaN
-    ((0.3, 0.0, 0.0), 9),  # NaN (on the ground, offset 30 cm)
-    ((0.3, 0.0, 8.0), 9),  # an element at 32 % strain (51 kN)
-    ((0.3, 0.0, 9.0), 9),  # unconverged: 2.4 N left on a node
-    ((1.0, 0.0, 2.0), 9),  # unconverged
-    ((0.05, 0.0, 9.0), 41),  # NaN
-    ((0.1, 0.0, 9.9), 41),  # 1.1 % strain (1.8 kN)
-    ((0.0, 0.0, 9.0), 41),  # NaN: right above the anchor
+    ((0.3, 0.0, 2.0), 9),
+    ((0.3, 0.0, 0.0), 9),
+    ((0.3, 0.0, 8.0), 9),
+    ((0.3, 0.0, 9.0), 9),
+    ((1.0, 0.0, 2.0), 9),
+    ((0.05, 0.0, 9.0), 41),
+    ((0.1, 0.0, 9.9), 41),
+    ((0.0, 0.0, 9.0), 41),
 ])
 def test_static_chain_slack_small_span(top, n_nodes):
     res, strain = equilibrium_residual(np.array(top), n_nodes)
     assert res < MAX_RESIDUAL and strain < MAX_STRAIN
 
 
-@pytest.mark.xfail(strict=True, reason=STATIC_CHAIN_BUG)
 def test_initial_state_above_the_anchor_is_finite():
     cfg = SimConfig().replace(tether={"n_nodes": 41})
     y = sim.initial_state(np.array([0.0, 0.0, 9.0]), params=cfg.params_array(), n_nodes=41)

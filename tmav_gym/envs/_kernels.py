@@ -5,48 +5,20 @@ functions in a loop over the envs, so environment ``i`` of a batch computes exac
 env computes. The physics itself is ``sim.advance`` / ``sim.advance_batch`` (parallel over envs),
 called from Python; these kernels are serial (they cost ~2 us per env against the physics' ~45 us,
 and a second parallel region per step is slower whenever the cores are shared).
-
-numba's on-disk cache only watches the file that defines a function, not the files of the
-functions it calls (``sim.py``, ``physics/``, ``control/``), which are being changed by others. So
-on import this module compares a digest of those files with the one stored beside its cache and,
-if they differ, bumps its own modification time, which makes numba recompile these kernels.
 """
 
 from __future__ import annotations
 
-import hashlib
-import os
-from pathlib import Path
+import math
 
+import numpy as np
+from numba import njit
 
-def _refresh_cache_stamp() -> None:
-    here = Path(__file__)
-    pkg = here.parent.parent
-    deps = [pkg / "sim.py", *sorted((pkg / "physics").glob("*.py")), *sorted((pkg / "control").glob("*.py"))]
-    try:
-        digest = hashlib.sha256(b"".join(p.read_bytes() for p in deps if p.exists())).hexdigest()
-        stamp = here.parent / "__pycache__" / f"{here.stem}.deps"
-        if stamp.exists() and stamp.read_text() == digest:
-            return
-        os.utime(here)
-        stamp.parent.mkdir(exist_ok=True)
-        stamp.write_text(digest)
-    except OSError:  # read-only install: nothing to refresh
-        pass
-
-
-_refresh_cache_stamp()
-
-import math  # noqa: E402
-
-import numpy as np  # noqa: E402
-from numba import njit  # noqa: E402
-
-from .. import sim  # noqa: E402
-from ..control.saturated import C_F_MAX, C_F_MIN, C_PHI_MAX, saturate_thrust_vector  # noqa: E402
-from ..physics.params import S_OMEGA, S_POS, S_QUAT, S_VEL  # noqa: E402
-from ..physics.vehicle import rotation_matrix  # noqa: E402
-from ..physics.wind import wind_velocity  # noqa: E402
+from .. import sim
+from ..control.saturated import C_F_MAX, C_F_MIN, C_PHI_MAX, saturate_thrust_vector
+from ..physics.params import S_OMEGA, S_POS, S_QUAT, S_VEL
+from ..physics.vehicle import rotation_matrix
+from ..physics.wind import wind_velocity
 
 MODE_DIRECT = 0
 MODE_RESIDUAL = 1

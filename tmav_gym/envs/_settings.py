@@ -19,7 +19,6 @@ import numpy as np
 from .. import sim
 from ..config import ConfigError, SimConfig, from_dict
 from . import _kernels as K
-from ._start import start_state
 from .wind import make_wind
 
 if sys.version_info >= (3, 11):
@@ -398,7 +397,7 @@ def sample_episode(rng: np.random.Generator, s: Settings) -> Episode:
         u = rng.uniform(-1.0, 1.0, size=6)
         pos = start_position(s, u[:3])
         vel = s.start_velocity_noise * u[3:]
-    state = start_state(pos, vel, params=s.p, n_nodes=s.n)
+    state = sim.initial_state(pos, vel, params=s.p, n_nodes=s.n)
     if s.noise_on:
         noise = rng.standard_normal((s.n_steps + 1, s.obs_dim), dtype=np.float32)
     else:

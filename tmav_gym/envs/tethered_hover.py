@@ -123,7 +123,7 @@ class TetheredHoverEnv(gym.Env):
     rest in rotation; a start beyond the tether's reach (``|r| > L``) is pulled radially onto
     ``|r| = L``. The tether is in its static equilibrium (still air) for that start, resting
     partly on the ground where it must (near r_d it mostly hangs straight down with its lower end
-    on the ground; ``tmav_gym/envs/_start.py``), interior nodes at rest. Zero noise is allowed. ``start="takeoff"``: the paper's start, on the ground at the
+    on the ground; ``tmav_gym/physics/statics.py``), interior nodes at rest. Zero noise is allowed. ``start="takeoff"``: the paper's start, on the ground at the
     anchor, the tether coiled on the ground (no draws).
 
     ## Episode End

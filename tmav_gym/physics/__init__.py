@@ -1,1 +1,32 @@
-"""Floor 1: pure physics functions over arrays (no Gymnasium, no I/O)."""
+"""Floor 1: pure physics functions over arrays (no Gymnasium, no I/O).
+
+The kernels are compiled by numba with ``cache=True``. numba's cache checks only the source file
+of each compiled function, not the files of the functions it calls, so after an edit of one
+kernel module the others could load stale machine code. On first import, a digest of every
+kernel source of the package is compared with the one stored beside the caches; when it differs,
+the package's numba cache files are removed (so everything recompiles once). Nothing happens in
+an unchanged or read-only install.
+"""
+
+import hashlib
+from pathlib import Path
+
+_PACKAGE = Path(__file__).resolve().parent.parent
+
+
+def _refresh_numba_cache() -> None:
+    sources = sorted(p for p in _PACKAGE.rglob("*.py") if "__pycache__" not in p.parts)
+    try:
+        digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources)).hexdigest()
+        stamp = _PACKAGE / "__pycache__" / "numba-sources.sha256"
+        if stamp.exists() and stamp.read_text() == digest:
+            return
+        for cache in _PACKAGE.rglob("__pycache__/*.nb[ic]"):
+            cache.unlink(missing_ok=True)
+        stamp.parent.mkdir(exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:  # read-only install: the caches cannot be stale
+        pass
+
+
+_refresh_numba_cache()

@@ -211,61 +211,106 @@ def rates(state, wrench, t, p, wind, gusts, n):
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
-def inv3(a, out):
-    """out = inverse of the 3x3 matrix a, by cofactors."""
-    c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
-    c01 = a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2]
-    c02 = a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]
-    det = a[0, 0] * c00 + a[0, 1] * c01 + a[0, 2] * c02
+def _inv9(a00, a01, a02, a10, a11, a12, a20, a21, a22):
+    """Inverse of the 3x3 matrix a (row-major scalars) by cofactors, as a row-major 9-tuple."""
+    c00 = a11 * a22 - a12 * a21
+    c01 = a12 * a20 - a10 * a22
+    c02 = a10 * a21 - a11 * a20
+    det = a00 * c00 + a01 * c01 + a02 * c02
     inv_det = 1.0 / det
-    out[0, 0] = c00 * inv_det
-    out[1, 0] = c01 * inv_det
-    out[2, 0] = c02 * inv_det
-    out[0, 1] = (a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]) * inv_det
-    out[1, 1] = (a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0]) * inv_det
-    out[2, 1] = (a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]) * inv_det
-    out[0, 2] = (a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]) * inv_det
-    out[1, 2] = (a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]) * inv_det
-    out[2, 2] = (a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]) * inv_det
+    return (
+        c00 * inv_det,
+        (a02 * a21 - a01 * a22) * inv_det,
+        (a01 * a12 - a02 * a11) * inv_det,
+        c01 * inv_det,
+        (a00 * a22 - a02 * a20) * inv_det,
+        (a02 * a10 - a00 * a12) * inv_det,
+        c02 * inv_det,
+        (a01 * a20 - a00 * a21) * inv_det,
+        (a00 * a11 - a01 * a10) * inv_det,
+    )
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
-def _mm3(a, b, out):
-    """out = a b for 3x3 blocks (explicit loops: BLAS calls cost more than the product here)."""
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = a[i, 0] * b[0, j] + a[i, 1] * b[1, j] + a[i, 2] * b[2, j]
+def _mm9(a, b):
+    """a b for 3x3 blocks held as row-major 9-tuples."""
+    return (
+        a[0] * b[0] + a[1] * b[3] + a[2] * b[6],
+        a[0] * b[1] + a[1] * b[4] + a[2] * b[7],
+        a[0] * b[2] + a[1] * b[5] + a[2] * b[8],
+        a[3] * b[0] + a[4] * b[3] + a[5] * b[6],
+        a[3] * b[1] + a[4] * b[4] + a[5] * b[7],
+        a[3] * b[2] + a[4] * b[5] + a[5] * b[8],
+        a[6] * b[0] + a[7] * b[3] + a[8] * b[6],
+        a[6] * b[1] + a[7] * b[4] + a[8] * b[7],
+        a[6] * b[2] + a[7] * b[5] + a[8] * b[8],
+    )
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _store9(out, b, v):
+    """out[b] = the row-major 9-tuple v, for a stack of 3x3 blocks."""
+    out[b, 0, 0], out[b, 0, 1], out[b, 0, 2] = v[0], v[1], v[2]
+    out[b, 1, 0], out[b, 1, 1], out[b, 1, 2] = v[3], v[4], v[5]
+    out[b, 2, 0], out[b, 2, 1], out[b, 2, 2] = v[6], v[7], v[8]
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _factorise_into(kx, kv, masses, gh, diag, off, pivots_inv, mult, tmp):
-    """``factorise`` into preallocated (nb, 3, 3) blocks ``diag``, ``off``, ``pivots_inv``, ``mult`` and a
-    (3, 3) scratch block ``tmp``."""
+def inv3(a, out):
+    """out = inverse of the 3x3 matrix a, by cofactors."""
+    v = _inv9(a[0, 0], a[0, 1], a[0, 2], a[1, 0], a[1, 1], a[1, 2], a[2, 0], a[2, 1], a[2, 2])
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = v[3 * i + j]
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _stiffness_block(kx, kv, e, gh, gh2):
+    """Element e's block -gh Kv - gh^2 Kx of S = M - gh Kv - gh^2 Kx, as a row-major 9-tuple."""
+    return (
+        -gh * kv[e, 0, 0] - gh2 * kx[e, 0, 0], -gh * kv[e, 0, 1] - gh2 * kx[e, 0, 1], -gh * kv[e, 0, 2] - gh2 * kx[e, 0, 2],
+        -gh * kv[e, 1, 0] - gh2 * kx[e, 1, 0], -gh * kv[e, 1, 1] - gh2 * kx[e, 1, 1], -gh * kv[e, 1, 2] - gh2 * kx[e, 1, 2],
+        -gh * kv[e, 2, 0] - gh2 * kx[e, 2, 0], -gh * kv[e, 2, 1] - gh2 * kx[e, 2, 1], -gh * kv[e, 2, 2] - gh2 * kx[e, 2, 2],
+    )
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _factorise_into(kx, kv, masses, gh, off, pivots_inv, mult):
+    """``factorise`` into preallocated (nb, 3, 3) blocks ``off``, ``pivots_inv``, ``mult``; the 3x3 blocks
+    of one step are kept in registers."""
     nb = masses.shape[0]
     ne = kx.shape[0]
-    for b in range(nb):
-        for i in range(3):
-            for j in range(3):
-                diag[b, i, j] = masses[b] if i == j else 0.0
-                off[b, i, j] = 0.0
-                mult[b, i, j] = 0.0
     gh2 = gh * gh
-    for e in range(ne):
-        for i in range(3):
-            for j in range(3):
-                blk = -gh * kv[e, i, j] - gh2 * kx[e, i, j]
-                diag[e, i, j] += blk
-                if e >= 1:
-                    diag[e - 1, i, j] += blk
-                    off[e, i, j] = -blk
-    inv3(diag[0], pivots_inv[0])
-    for b in range(1, nb):
-        _mm3(off[b], pivots_inv[b - 1], mult[b])
-        _mm3(mult[b], off[b], tmp)
-        for i in range(3):
-            for j in range(3):
-                tmp[i, j] = diag[b, i, j] - tmp[i, j]
-        inv3(tmp, pivots_inv[b])
+    zero9 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    _store9(off, 0, zero9)
+    _store9(mult, 0, zero9)
+    # block b's diagonal is M_b + (element b's block) + (element b+1's block); element b >= 1 also
+    # couples blocks b-1 and b through off[b] = -(its block)
+    blk = _stiffness_block(kx, kv, 0, gh, gh2) if ne > 0 else zero9
+    piv = zero9
+    for b in range(nb):
+        mb = masses[b]
+        d = (mb + blk[0], 0.0 + blk[1], 0.0 + blk[2],
+             0.0 + blk[3], mb + blk[4], 0.0 + blk[5],
+             0.0 + blk[6], 0.0 + blk[7], mb + blk[8])
+        if b + 1 < ne:
+            nxt = _stiffness_block(kx, kv, b + 1, gh, gh2)
+            d = (d[0] + nxt[0], d[1] + nxt[1], d[2] + nxt[2], d[3] + nxt[3], d[4] + nxt[4], d[5] + nxt[5],
+                 d[6] + nxt[6], d[7] + nxt[7], d[8] + nxt[8])
+        else:
+            nxt = zero9
+        if b == 0:
+            piv = _inv9(d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8])
+        else:
+            o = (-blk[0], -blk[1], -blk[2], -blk[3], -blk[4], -blk[5], -blk[6], -blk[7], -blk[8])
+            _store9(off, b, o)
+            mu = _mm9(o, piv)
+            _store9(mult, b, mu)
+            t = _mm9(mu, o)
+            piv = _inv9(d[0] - t[0], d[1] - t[1], d[2] - t[2], d[3] - t[3], d[4] - t[4], d[5] - t[5],
+                        d[6] - t[6], d[7] - t[7], d[8] - t[8])
+        _store9(pivots_inv, b, piv)
+        blk = nxt
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -276,11 +321,10 @@ def factorise(kx, kv, masses, gh):
     joins the fixed anchor to block 0). Returns the inverted pivots and the elimination multipliers.
     """
     nb = masses.shape[0]
-    diag = np.empty((nb, 3, 3))
     off = np.empty((nb, 3, 3))  # off[b]: coupling of blocks b-1 and b (b >= 1)
     pivots_inv = np.empty((nb, 3, 3))
     mult = np.empty((nb, 3, 3))
-    _factorise_into(kx, kv, masses, gh, diag, off, pivots_inv, mult, np.empty((3, 3)))
+    _factorise_into(kx, kv, masses, gh, off, pivots_inv, mult)
     return pivots_inv, mult, off
 
 
@@ -296,6 +340,21 @@ def _block_vel(b, nf):
     return S_NODES + 3 * nf + 3 * b if b < nf else S_VEL
 
 
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _kx_coupling(kx, e, gh, r, nf):
+    """gh Kx_e (rx_e - rx_{e-1}) for element e (the anchor's rx is zero), r a state-layout derivative."""
+    ip = _block_pos(e, nf)
+    iq = _block_pos(e - 1, nf) if e >= 1 else 0
+    d0 = r[ip] - (r[iq] if e >= 1 else 0.0)
+    d1 = r[ip + 1] - (r[iq + 1] if e >= 1 else 0.0)
+    d2 = r[ip + 2] - (r[iq + 2] if e >= 1 else 0.0)
+    return (
+        gh * (kx[e, 0, 0] * d0 + kx[e, 0, 1] * d1 + kx[e, 0, 2] * d2),
+        gh * (kx[e, 1, 0] * d0 + kx[e, 1, 1] * d1 + kx[e, 1, 2] * d2),
+        gh * (kx[e, 2, 0] * d0 + kx[e, 2, 1] * d1 + kx[e, 2, 2] * d2),
+    )
+
+
 @njit(cache=True, fastmath=FASTMATH)
 def _solve_stage_flat(pivots_inv, mult, off, kx, masses, gh, r, k, n):
     """``solve_stage`` on state-layout vectors: the translational blocks of ``r`` (a state derivative)
@@ -303,51 +362,44 @@ def _solve_stage_flat(pivots_inv, mult, off, kx, masses, gh, r, k, n):
     nb = masses.shape[0]
     ne = kx.shape[0]
     nf = n - 2
-    # the right-hand side is eliminated in place in k's velocity slots and becomes the solution
+    # right-hand side M rv + gh Kx rx (element e adds to block e and takes from block e-1), forward
+    # eliminated at once; kept in k's velocity slots
+    c = _kx_coupling(kx, 0, gh, r, nf) if ne > 0 else (0.0, 0.0, 0.0)
+    p0 = p1 = p2 = 0.0
     for b in range(nb):
         iv = _block_vel(b, nf)
-        for c in range(3):
-            k[iv + c] = masses[b] * r[iv + c]
-    # + gh Kx rx, element by element (the anchor's rx is zero)
-    for e in range(ne):
-        ip = _block_pos(e, nf)
-        iq = _block_pos(e - 1, nf) if e >= 1 else 0
-        d0 = r[ip] - (r[iq] if e >= 1 else 0.0)
-        d1 = r[ip + 1] - (r[iq + 1] if e >= 1 else 0.0)
-        d2 = r[ip + 2] - (r[iq + 2] if e >= 1 else 0.0)
-        ie = _block_vel(e, nf)
-        ia = _block_vel(e - 1, nf) if e >= 1 else 0
-        for i in range(3):
-            c = gh * (kx[e, i, 0] * d0 + kx[e, i, 1] * d1 + kx[e, i, 2] * d2)
-            k[ie + i] += c
-            if e >= 1:
-                k[ia + i] -= c
-    for b in range(1, nb):
-        ib = _block_vel(b, nf)
-        ia = _block_vel(b - 1, nf)
-        x0, x1, x2 = k[ia], k[ia + 1], k[ia + 2]
-        for i in range(3):
-            k[ib + i] -= mult[b, i, 0] * x0 + mult[b, i, 1] * x1 + mult[b, i, 2] * x2
+        mb = masses[b]
+        v0 = mb * r[iv] + c[0]
+        v1 = mb * r[iv + 1] + c[1]
+        v2 = mb * r[iv + 2] + c[2]
+        if b + 1 < ne:
+            c = _kx_coupling(kx, b + 1, gh, r, nf)
+            v0 -= c[0]
+            v1 -= c[1]
+            v2 -= c[2]
+        if b >= 1:
+            v0 -= mult[b, 0, 0] * p0 + mult[b, 0, 1] * p1 + mult[b, 0, 2] * p2
+            v1 -= mult[b, 1, 0] * p0 + mult[b, 1, 1] * p1 + mult[b, 1, 2] * p2
+            v2 -= mult[b, 2, 0] * p0 + mult[b, 2, 1] * p1 + mult[b, 2, 2] * p2
+        k[iv], k[iv + 1], k[iv + 2] = v0, v1, v2
+        p0, p1, p2 = v0, v1, v2
+    # back substitution, then kpos = rx + gh kvel
+    x0 = x1 = x2 = 0.0
     for b in range(nb - 1, -1, -1):
-        ib = _block_vel(b, nf)
-        a0, a1, a2 = k[ib], k[ib + 1], k[ib + 2]
-        if b < nb - 1:
-            ic = _block_vel(b + 1, nf)
-            for i in range(3):
-                c = off[b + 1, i, 0] * k[ic] + off[b + 1, i, 1] * k[ic + 1] + off[b + 1, i, 2] * k[ic + 2]
-                if i == 0:
-                    a0 -= c
-                elif i == 1:
-                    a1 -= c
-                else:
-                    a2 -= c
-        for i in range(3):
-            k[ib + i] = pivots_inv[b, i, 0] * a0 + pivots_inv[b, i, 1] * a1 + pivots_inv[b, i, 2] * a2
-    for b in range(nb):
-        ip = _block_pos(b, nf)
         iv = _block_vel(b, nf)
-        for c in range(3):
-            k[ip + c] = r[ip + c] + gh * k[iv + c]
+        a0, a1, a2 = k[iv], k[iv + 1], k[iv + 2]
+        if b < nb - 1:
+            a0 -= off[b + 1, 0, 0] * x0 + off[b + 1, 0, 1] * x1 + off[b + 1, 0, 2] * x2
+            a1 -= off[b + 1, 1, 0] * x0 + off[b + 1, 1, 1] * x1 + off[b + 1, 1, 2] * x2
+            a2 -= off[b + 1, 2, 0] * x0 + off[b + 1, 2, 1] * x1 + off[b + 1, 2, 2] * x2
+        x0 = pivots_inv[b, 0, 0] * a0 + pivots_inv[b, 0, 1] * a1 + pivots_inv[b, 0, 2] * a2
+        x1 = pivots_inv[b, 1, 0] * a0 + pivots_inv[b, 1, 1] * a1 + pivots_inv[b, 1, 2] * a2
+        x2 = pivots_inv[b, 2, 0] * a0 + pivots_inv[b, 2, 1] * a1 + pivots_inv[b, 2, 2] * a2
+        k[iv], k[iv + 1], k[iv + 2] = x0, x1, x2
+        ip = _block_pos(b, nf)
+        k[ip] = r[ip] + gh * x0
+        k[ip + 1] = r[ip + 1] + gh * x1
+        k[ip + 2] = r[ip + 2] + gh * x2
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -480,19 +532,16 @@ def _workspace(n, m):
         np.empty(nb),  # masses
         np.empty((ne, 3, 3)),  # kx
         np.empty((ne, 3, 3)),  # kv
-        np.empty((nb, 3, 3)),  # diag
         np.empty((nb, 3, 3)),  # off
         np.empty((nb, 3, 3)),  # pivots_inv
         np.empty((nb, 3, 3)),  # mult
-        np.empty((3, 3)),  # tmp
     )
 
 
 @njit(cache=True, fastmath=FASTMATH)
 def _ros2_into(state, f_thrust, tau0, tau1, tau2, t, h, p, wind, gusts, n, ws, out):
     """``ros2_step`` into ``out`` with a ``_workspace``; ``out`` may be ``state`` (stepped in place)."""
-    f0, y1, k1, k2, axis, length, rate, tension, geo_tension, active, masses, kx, kv, diag, off, pivots_inv, mult, \
-        tmp = ws
+    f0, y1, k1, k2, axis, length, rate, tension, geo_tension, active, masses, kx, kv, off, pivots_inv, mult = ws
     m = state.shape[0]
     _rates_core(state, f_thrust, tau0, tau1, tau2, t, p, wind, gusts, n, f0, axis, length, rate, tension)
     if p[P_TETHER_ON] == 0.0:
@@ -517,7 +566,7 @@ def _ros2_into(state, f_thrust, tau0, tau1, tau2, t, h, p, wind, gusts, n, ws, o
     _mark_stretched(state, f0, h, False, n, p, active)
     _mark_stretched(state, f0, h, True, n, p, active)
     _axial_jacobian_state(axis, length, rate, state, geo_tension, active, p, n, kx, kv)
-    _factorise_into(kx, kv, masses, gh, diag, off, pivots_inv, mult, tmp)
+    _factorise_into(kx, kv, masses, gh, off, pivots_inv, mult)
     for j in range(m):
         k1[j] = f0[j]
     for _ in range(3):
@@ -527,7 +576,7 @@ def _ros2_into(state, f_thrust, tau0, tau1, tau2, t, h, p, wind, gusts, n, ws, o
         if _mark_stretched(y1, y1, 0.0, False, n, p, active) == 0:
             break
         _axial_jacobian_state(axis, length, rate, state, geo_tension, active, p, n, kx, kv)
-        _factorise_into(kx, kv, masses, gh, diag, off, pivots_inv, mult, tmp)
+        _factorise_into(kx, kv, masses, gh, off, pivots_inv, mult)
     _rates_core(y1, f_thrust, tau0, tau1, tau2, t + h, p, wind, gusts, n, k2, axis, length, rate, tension)
     for j in range(m):
         k2[j] -= 2.0 * k1[j]
@@ -568,14 +617,14 @@ def project(state, n, p):
     return state
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _step_fixed_inplace(y, f_thrust, tau0, tau1, tau2, t, h, p, wind, gusts, n, ws):
     """``step_fixed`` on y in place, with a ``_workspace``."""
     _ros2_into(y, f_thrust, tau0, tau1, tau2, t, h, p, wind, gusts, n, ws, y)
     project(y, n, p)
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _step_substepped_inplace(y, f_thrust, tau0, tau1, tau2, t, h, p, wind, gusts, n, substeps, ws):
     """``step_substepped`` on y in place, with a ``_workspace``."""
     hs = h / substeps
