@@ -2,8 +2,9 @@
 
     tmav replay                                   # paper's controller (+ agents/policies/residual_<config>)
     tmav replay --policy paper --policy paper+I+FF --wind paper-7 --seed 3
-    tmav replay --config free --wind random --png docs/replay.png --spawn
+    tmav replay --config free --wind random --png out/replay/free.png --spawn
     python agents/replay.py --policy agents/policies/residual_tethered --seconds 5
+    tmav replay --policy paper --policy paper+I+FF --png docs/replay_plots.png --screenshot docs/replay.png
 
 Every policy plays the same episode (``vec.seed(seed)``: same start, same wind) in a one-env
 ``TetheredHoverSB3VecEnv`` with the env keywords the policy needs (its action mode, ...). The
@@ -15,7 +16,9 @@ The episodes go side by side into one recording (``tmav_gym.replay.record_episod
 subtree ``/<policy name>`` each ("paper+I+FF" becomes ``/paper_I_FF``). Headless by default: it
 writes ``out/replay/<config>_<wind>_seed<seed>.rrd`` and says how to open it; ``--spawn`` starts
 the viewer where one is installed; ``--png FILE`` draws the same episodes with matplotlib (a 3D
-scene and the time series) for readers without a viewer.
+scene and the time series) for readers without a viewer; ``--screenshot FILE`` renders the
+recording in the real viewer, headless (the README's ``docs/replay.png``; needs a GPU or Mesa's
+lavapipe Vulkan driver).
 
 Per-element tether tensions (tether colouring) are the axial law of eqs 8-10 on the true state
 (nodes and their velocities); at the terminal step the env has already reset its state, so they
@@ -46,7 +49,19 @@ DEFAULT_OUT = Path("out/replay")
 CONFIGS = ("tethered", "free")
 TIMELINE = "sim_time"
 
-__all__ = ["Played", "ScreenshotError", "cli", "default_policies", "entity_name", "play", "output_path", "play_all", "plot_episodes", "record", "screenshot"]
+__all__ = [
+    "Played",
+    "ScreenshotError",
+    "cli",
+    "default_policies",
+    "entity_name",
+    "output_path",
+    "play",
+    "play_all",
+    "plot_episodes",
+    "record",
+    "screenshot",
+]
 
 # info keys copied into the episode (the rest of last_info, e.g. velocity or reward terms, is not drawn)
 _FRAME_KEYS = (

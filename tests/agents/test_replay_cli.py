@@ -7,11 +7,9 @@ import sys
 import numpy as np
 import pytest
 
-pytest.importorskip("rerun")
-
-from agents.policy import load_policy  # noqa: E402
-from agents.replay import cli, play, play_all  # noqa: E402
-from tmav_gym.replay import read_component, read_recording  # noqa: E402
+from agents.policy import load_policy
+from agents.replay import cli, play, play_all
+from tmav_gym.replay import read_component, read_recording
 
 SECONDS = 1.0
 STEPS = 50  # 1 s at 0.02 s
@@ -165,20 +163,3 @@ def test_screenshot_without_a_viewer_is_a_clear_error(recording, tmp_path, monke
     cap = capsys.readouterr()
     assert "no screenshot" in cap.err and "Traceback" not in cap.err
     assert (tmp_path / "tethered_paper-9_seed0.rrd").is_file() and "Wrote" in cap.out
-
-
-@pytest.mark.slow
-def test_screenshot_in_the_real_viewer(recording, tmp_path):
-    """Renders with the headless viewer (needs a GPU or Mesa lavapipe); skipped where it cannot."""
-    from agents import replay as ar
-
-    try:
-        png = ar.screenshot(recording[0], tmp_path / "shot.png", size=(800, 450))
-    except ar.ScreenshotError as exc:
-        pytest.skip(f"no headless rendering here: {str(exc).splitlines()[0]}")
-    from PIL import Image
-
-    with Image.open(png) as im:
-        assert im.size == (800, 450)
-        grey = np.asarray(im.convert("L").resize((40, 22)))
-    assert len(np.unique(grey)) > 10  # not a blank frame

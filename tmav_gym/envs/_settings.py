@@ -153,7 +153,7 @@ class Settings:
     h: float
     n_substeps: int
     integrator: int
-    min_substep: float
+    accurate_substeps: int  # ROS2 steps per physics step of the accurate integrator
     ctrl_dt: float
     n_steps: int
     target: np.ndarray
@@ -176,27 +176,6 @@ class Settings:
     def episode_seconds(self) -> float:
         return self.n_steps * self.ctrl_dt
 
-
-def advance_last_argument(cfg: SimConfig):
-    """The value for ``sim.advance``'s last parameter (the accurate integrator's setting), read
-    from ``cfg.sim`` by the parameter's name; the physics layer has renamed it while this was
-    written (min_substep -> tolerance -> accurate_substeps), so look it up rather than hard-code it."""
-    import inspect
-
-    try:
-        name = list(inspect.signature(sim.advance.py_func).parameters)[-1]
-    except (AttributeError, TypeError, ValueError):  # pragma: no cover
-        name = ""
-    aliases = {
-        "accurate_substeps": ("accurate_substeps", "substeps"),
-        "substeps": ("substeps", "accurate_substeps"),
-        "tolerance": ("tolerance",),
-        "min_substep": ("min_substep",),
-    }
-    for attr in aliases.get(name, (name,)) + ("substeps", "tolerance", "min_substep"):
-        if attr and hasattr(cfg.sim, attr):
-            return getattr(cfg.sim, attr)
-    return 1
 
 
 def _resolve_config(config: Any) -> tuple[SimConfig, dict[str, Any]]:
@@ -343,7 +322,7 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
         h=h,
         n_substeps=n_sub,
         integrator=sim.INTEGRATOR_ACCURATE if cfg.sim.integrator == "accurate" else sim.INTEGRATOR_FIXED,
-        min_substep=advance_last_argument(cfg),
+        accurate_substeps=cfg.sim.substeps,
         ctrl_dt=ctrl_dt,
         n_steps=n_steps,
         target=target,

@@ -87,11 +87,11 @@ def env_speed(num_envs: int = 1024, steps: int | None = None, seconds: float | N
     state = u.state
     cmd = u.action_to_thrust(np.zeros(3))
     reps = max(50, min(n1, 2000))
-    sim.advance(state, cmd, 0.0, s.h, s.n_substeps, s.p, s.c, ep.wind, ep.gusts, s.n, s.integrator, s.min_substep)
+    sim.advance(state, cmd, 0.0, s.h, s.n_substeps, s.p, s.c, ep.wind, ep.gusts, s.n, s.integrator, s.accurate_substeps)
     t0 = time.perf_counter()
     for _ in range(reps):
         sim.advance(state, cmd, 0.0, s.h, s.n_substeps, s.p, s.c, ep.wind, ep.gusts, s.n, s.integrator,
-                    s.min_substep)
+                    s.accurate_substeps)
     kern = (time.perf_counter() - t0) / reps
     out["env_kernel_us"] = 1e6 * kern
     out["env_overhead_us"] = out["env_step_us"] - out["env_kernel_us"]
@@ -123,7 +123,7 @@ def env_speed(num_envs: int = 1024, steps: int | None = None, seconds: float | N
     t0 = time.perf_counter()
     for _ in range(vreps):
         sim.advance_batch(b.states, cmds, times, s.h, s.n_substeps, s.p, s.c, b.winds, b.gusts, s.n, s.integrator,
-                          s.min_substep)
+                          s.accurate_substeps)
     vk = (time.perf_counter() - t0) / vreps
     out["vec_kernel_ms"] = 1e3 * vk
     out["vec_overhead_ms"] = out["vec_step_ms"] - out["vec_kernel_ms"]

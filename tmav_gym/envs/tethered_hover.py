@@ -160,7 +160,7 @@ class TetheredHoverEnv(gym.Env):
     | `tethered`             | config (`True`) | `False`: free flight, no tether |
     | `n_nodes`              | config (`9`)    | tether nodes, anchor and vehicle included |
     | `attitude`             | config (`"geometric"`) | attitude loop: `"geometric"` (rotor torques) or `"ideal"` (body follows `v` at once), or a dict of `[attitude]` settings |
-    | `integrator`           | config (`"fixed"`) | `"fixed"` or `"accurate"` (locates slack/taut switches) |
+    | `integrator`           | config (`"fixed"`) | `"fixed"` (one ROS2 step per 2 ms) or `"accurate"` (16 sub-steps; see the README's accuracy table) |
     | `action_mode`          | `"direct"`      | `"direct"` or `"residual"` (see Action Space) |
     | `residual_scale`       | `5.0`           | N per unit action in residual mode |
     | `target`               | `(0, 0, 10)`    | `r_d`, m |
@@ -313,7 +313,7 @@ class TetheredHoverEnv(gym.Env):
         if ok:
             try:
                 new = sim.advance(self._state, cmd, k * s.ctrl_dt, s.h, s.n_substeps, s.p, s.c, ep.wind, ep.gusts,
-                                  s.n, s.integrator, s.min_substep)
+                                  s.n, s.integrator, s.accurate_substeps)
                 obs, rec, nodes = K.observe(new, self._state, k1 * s.ctrl_dt, s.p, s.c, ep.wind, ep.gusts, s.n,
                                             s.target, a_clip, self._prev_action, cmd, noise, s.noise_std, s.obs_high,
                                             s.e, self._armed, remaining)
@@ -351,7 +351,7 @@ class TetheredHoverEnv(gym.Env):
         a_clip, cmd = K.prepare(np.asarray(a, dtype=np.float64), prev, s.target, s.c, s.e)
         try:
             new = sim.advance(prev, cmd, k * s.ctrl_dt, s.h, s.n_substeps, s.p, s.c, ep.wind, ep.gusts, s.n,
-                              s.integrator, s.min_substep)
+                              s.integrator, s.accurate_substeps)
         except _PHYSICS_ERRORS:
             new = np.full_like(prev, np.nan)
         args = (prev, (k + 1) * s.ctrl_dt, s.p, s.c, ep.wind, ep.gusts, s.n, s.target, a_clip, self._prev_action, cmd,

@@ -129,7 +129,7 @@ class HoverBatch:
         for i in range(self.num_envs):
             try:
                 out[i] = sim.advance(prev[i], cmd[i], times[i], s.h, s.n_substeps, s.p, s.c, self.winds[i],
-                                     self.gusts[i], s.n, s.integrator, s.min_substep)
+                                     self.gusts[i], s.n, s.integrator, s.accurate_substeps)
             except _PHYSICS_ERRORS:
                 out[i] = np.nan
         return out
@@ -144,7 +144,7 @@ class HoverBatch:
         times = self.steps * s.ctrl_dt
         try:
             new = sim.advance_batch(prev, cmd, times, s.h, s.n_substeps, s.p, s.c, self.winds, self.gusts, s.n,
-                                    s.integrator, s.min_substep)
+                                    s.integrator, s.accurate_substeps)
         except _PHYSICS_ERRORS:
             new = self._advance_each(prev, cmd, times)
         steps1 = self.steps + 1
