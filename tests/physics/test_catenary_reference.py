@@ -9,22 +9,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-try:  # package-style layout (tests/physics/__init__.py present)
-    from .catenary import elastic_catenary
-except ImportError:
-    try:  # default "prepend" import mode, no __init__.py
-        from catenary import elastic_catenary
-    except ImportError:  # --import-mode=importlib: load by path
-        import importlib.util
-        import pathlib
-        import sys
-
-        _p = pathlib.Path(__file__).with_name("catenary.py")
-        _spec = importlib.util.spec_from_file_location("catenary", _p)
-        _mod = importlib.util.module_from_spec(_spec)
-        sys.modules.setdefault("catenary", _mod)
-        _spec.loader.exec_module(_mod)
-        elastic_catenary = _mod.elastic_catenary
+from benchmarks.catenary import elastic_catenary
 
 W_TETHER = 0.028 * 9.796  # N/m
 EA_TETHER = 2e9 * math.pi * 0.005**2  # N

@@ -27,22 +27,7 @@ from tmav_gym.config import SimConfig
 from tmav_gym.physics import params as P
 from tmav_gym.scenarios import kernel_settings
 
-try:
-    from .catenary import elastic_catenary
-except ImportError:
-    try:
-        from catenary import elastic_catenary
-    except ImportError:  # --import-mode=importlib
-        import importlib.util
-        import pathlib
-        import sys
-
-        _p = pathlib.Path(__file__).with_name("catenary.py")
-        _spec = importlib.util.spec_from_file_location("catenary", _p)
-        _mod = importlib.util.module_from_spec(_spec)
-        sys.modules.setdefault("catenary", _mod)
-        _spec.loader.exec_module(_mod)
-        elastic_catenary = _mod.elastic_catenary
+from benchmarks.catenary import elastic_catenary
 
 TOP = np.array([2.0, 0.0, 9.5])
 L = 10.0
