@@ -8,7 +8,6 @@ over that physics step, and the integrator advances the state.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from numba import njit, prange

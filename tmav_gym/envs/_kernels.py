@@ -337,7 +337,7 @@ def baseline_actions_from_obs(obs, targets, c, e, att_matrix):
         if att_matrix:
             v3 = np.float64(obs[i, 14])  # R[2, 2]: third column's Z
         else:
-            w, x, y = np.float64(obs[i, 6]), np.float64(obs[i, 7]), np.float64(obs[i, 8])
+            x, y = np.float64(obs[i, 7]), np.float64(obs[i, 8])
             v3 = 1.0 - 2.0 * (x * x + y * y)
         from_state = np.zeros(13)
         from_state[S_POS:S_POS + 3] = pos

@@ -53,7 +53,6 @@ from .tether import (
     MIN_LENGTH,
     _element_jacobian_into,
     axial_force,
-    axial_jacobian,
     drag_on_element,
     element_drag,
     element_geometry,

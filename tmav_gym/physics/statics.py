@@ -34,91 +34,6 @@ from .params import (
 )
 
 
-@njit(cache=True, error_model="numpy")
-def _ground_chain_end(H, V0, l_u, w, ea, ne):
-    """(x, z) of the chain's end and d(x, z)/d(H, V0); element e carries (H, max(V0 + e w, 0))."""
-    x = z = xh = xv = zh = zv = 0.0
-    for e in range(ne):
-        tv = V0 + e * w
-        flat = tv <= 0.0
-        if flat:
-            tv = 0.0
-        tn = math.sqrt(H * H + tv * tv)
-        t3 = tn * tn * tn
-        x += l_u * H / tn + l_u * H / ea
-        z += l_u * tv / tn + l_u * tv / ea
-        xh += l_u * tv * tv / t3 + l_u / ea
-        zh += -l_u * H * tv / t3
-        if not flat:
-            xv += -l_u * H * tv / t3
-            zv += l_u * H * H / t3 + l_u / ea
-    return x, z, xh, xv, zh, zv
-
-
-@njit(cache=True, error_model="numpy")
-def touchdown_chain(D, Z, L, w, ea, ne):
-    """Newton on (H, V0) for the chain with a flat run on the ground; returns (ok, H, V0).
-    Several starting points: j flat elements (V0 = -(j + 1/2) w) and a few horizontal tensions."""
-    w_total = w * ne
-    for j in range(ne):
-        for hf in (0.3, 0.03, 3.0):
-            ok, H, V0 = _touchdown_newton(D, Z, L, w, ea, ne, hf * w_total, -(j + 0.5) * w)
-            if ok:
-                return ok, H, V0
-    return False, 0.0, 0.0
-
-
-@njit(cache=True, error_model="numpy")
-def _touchdown_newton(D, Z, L, w, ea, ne, H, V0):
-    w_total = w * ne
-    x, z, xh, xv, zh, zv = _ground_chain_end(H, V0, L / ne, w, ea, ne)
-    res = math.hypot(x - D, z - Z)
-    for _ in range(80):
-        if res < 1e-11 * L:
-            break
-        det = xh * zv - xv * zh
-        if det == 0.0 or not math.isfinite(det):
-            break
-        dH = -(zv * (x - D) - xv * (z - Z)) / det
-        dV = -(-zh * (x - D) + xh * (z - Z)) / det
-        step = 1.0
-        while H + step * dH <= 1e-12 * w_total and step > 1e-30:
-            step *= 0.5
-        x1 = z1 = xh1 = xv1 = zh1 = zv1 = 0.0
-        r1 = res
-        for _ls in range(60):
-            x1, z1, xh1, xv1, zh1, zv1 = _ground_chain_end(H + step * dH, V0 + step * dV, L / ne, w, ea, ne)
-            r1 = math.hypot(x1 - D, z1 - Z)
-            if r1 < res or step < 1e-14:
-                break
-            step *= 0.5
-        if not r1 < res:  # stalled
-            break
-        H += step * dH
-        V0 += step * dV
-        x, z, xh, xv, zh, zv, res = x1, z1, xh1, xv1, zh1, zv1, r1
-    ok = res < 1e-9 * L and H > 1e-9 * w_total
-    return ok, H, V0
-
-
-@njit(cache=True, error_model="numpy")
-def touchdown_nodes(H, V0, ex, ey, l_u, w, ea, ne):
-    out = np.empty((ne - 1, 3))
-    x = z = 0.0
-    for e in range(ne - 1):
-        tv = V0 + e * w
-        if tv < 0.0:
-            tv = 0.0
-        tn = math.sqrt(H * H + tv * tv)
-        ls = l_u * (1.0 + tn / ea)
-        x += ls * H / tn
-        z += ls * tv / tn
-        out[e, 0] = x * ex
-        out[e, 1] = x * ey
-        out[e, 2] = z
-    return out
-
-
 def drape_nodes(top: np.ndarray, L: float, w: float, ea: float, ne: int) -> np.ndarray | None:
     """The H = 0 equilibrium (see module docstring); ``None`` if it does not fit."""
     l_u = L / ne
@@ -240,28 +155,35 @@ RESIDUAL_TOL = 1e-4  # N, vs a node weight of 0.34 N (9 nodes, Table 2)
 
 
 @njit(cache=True, error_model="numpy")
-def _chain_end(H, V0, l_u, w, ea, ne):
-    """End (horizontal x, vertical z) of the stretched chain with anchor force (H, V0), and its
-    Jacobian d(x, z)/d(H, V0). Element e carries (H, V0 + e w) and stretches by its tension (eq 8)."""
+def _chain_end(H, V0, l_u, w, ea, ne, on_ground):
+    """End (horizontal x, vertical z) of the chain with anchor force (H, V0), and d(x, z)/d(H, V0).
+
+    Element e carries (H, V0 + e w) and stretches by its tension (eq 8). With ``on_ground``,
+    elements whose vertical tension would be negative lie flat on the ground: (H, 0).
+    """
     x = z = xh = xv = zh = zv = 0.0
     for e in range(ne):
         tv = V0 + e * w
+        flat = on_ground and tv <= 0.0
+        if flat:
+            tv = 0.0
         tn = math.sqrt(H * H + tv * tv)
         t3 = tn * tn * tn
         x += l_u * H / tn + l_u * H / ea
         z += l_u * tv / tn + l_u * tv / ea
         xh += l_u * tv * tv / t3 + l_u / ea
-        xv += -l_u * H * tv / t3
         zh += -l_u * H * tv / t3
-        zv += l_u * H * H / t3 + l_u / ea
+        if not flat:
+            xv += -l_u * H * tv / t3
+            zv += l_u * H * H / t3 + l_u / ea
     return x, z, xh, xv, zh, zv
 
 
 @njit(cache=True, error_model="numpy")
-def _catenary_newton(D, Z, L, w, ea, ne, H, V0):
-    """Damped Newton on (H, V0) from a starting point; returns (residual of the end, H, V0)."""
+def _chain_newton(D, Z, L, w, ea, ne, H, V0, on_ground):
+    """Damped Newton on (H, V0) matching the chain's end to (D, Z); returns (end residual, H, V0)."""
     l_u = L / ne
-    x, z, xh, xv, zh, zv = _chain_end(H, V0, l_u, w, ea, ne)
+    x, z, xh, xv, zh, zv = _chain_end(H, V0, l_u, w, ea, ne, on_ground)
     res = math.hypot(x - D, z - Z)
     for _ in range(200):
         if res < 1e-12 * L:
@@ -277,12 +199,12 @@ def _catenary_newton(D, Z, L, w, ea, ne, H, V0):
         x1 = z1 = xh1 = xv1 = zh1 = zv1 = 0.0
         r1 = res
         for _ls in range(60):
-            x1, z1, xh1, xv1, zh1, zv1 = _chain_end(H + step * dH, V0 + step * dV, l_u, w, ea, ne)
+            x1, z1, xh1, xv1, zh1, zv1 = _chain_end(H + step * dH, V0 + step * dV, l_u, w, ea, ne, on_ground)
             r1 = math.hypot(x1 - D, z1 - Z)
             if r1 < res or step < 1e-14:
                 break
             step *= 0.5
-        if not r1 < res:
+        if not r1 < res:  # stalled
             break
         H += step * dH
         V0 += step * dV
@@ -291,14 +213,47 @@ def _catenary_newton(D, Z, L, w, ea, ne, H, V0):
 
 
 @njit(cache=True, error_model="numpy")
-def catenary_chain(top, L, w, ea, ne):
-    """Interior nodes (ne-1, 3) of the fully stretched chain from O to ``top`` (kind 1).
+def _solve_chain(D, Z, L, w, ea, ne, H, V0, on_ground):
+    """``_chain_newton`` from (H, V0), then, if that stalls, from the lowest point at each node in
+    turn (V0 = -(j + 1/2) w) with a few horizontal tensions; the best (residual, H, V0)."""
+    res, H, V0 = _chain_newton(D, Z, L, w, ea, ne, H, V0, on_ground)
+    w_total = w * ne
+    if res > 1e-9 * L:
+        for j in range(ne):
+            for hf in (0.3, 0.03, 3.0, 0.003):
+                r1, H1, V1 = _chain_newton(D, Z, L, w, ea, ne, hf * w_total, -(j + 0.5) * w, on_ground)
+                if r1 < res:
+                    res, H, V0 = r1, H1, V1
+            if res <= 1e-9 * L:
+                break
+    return res, H, V0
 
-    Damped Newton on (H, V0) from the continuous catenary's starting guess (as in MAP / FAST),
-    then, if that stalls, from the lowest point at each node in turn (V0 = -(j + 1/2) w) with a few
-    horizontal tensions. A top right above the anchor gets a 1 cm horizontal offset (the chain has
-    no unique plane there). The result may still not be an equilibrium: check ``static_residual``.
-    """
+
+@njit(cache=True, error_model="numpy")
+def chain_nodes(H, V0, ex, ey, l_u, w, ea, ne, on_ground):
+    """Interior nodes (ne-1, 3) of the chain with anchor force (H, V0) in the vertical plane of (ex, ey)."""
+    out = np.empty((max(ne - 1, 0), 3))
+    x = z = 0.0
+    for e in range(ne - 1):
+        tv = V0 + e * w
+        if on_ground and tv < 0.0:
+            tv = 0.0
+        tn = math.sqrt(H * H + tv * tv)
+        ls = l_u * (1.0 + tn / ea)
+        x += ls * H / tn
+        z += ls * tv / tn
+        out[e, 0] = x * ex
+        out[e, 1] = x * ey
+        out[e, 2] = z
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def catenary_chain(top, L, w, ea, ne):
+    """Interior nodes (ne-1, 3) of the fully stretched chain from O to ``top`` (kind 1), from the
+    continuous catenary's starting guess (as in MAP / FAST). A top right above the anchor gets a
+    1 cm horizontal offset (the chain has no unique plane there). The result may not be an
+    equilibrium: check ``static_residual``."""
     w_total = w * ne
     D = math.sqrt(top[0] * top[0] + top[1] * top[1])
     Z = top[2]
@@ -319,28 +274,19 @@ def catenary_chain(top, L, w, ea, ne):
         wl = w_total / L
         H = wl * D / (2.0 * lam)
         V0 = 0.5 * wl * (Z / math.tanh(lam) + L) - w_total
-    res, H, V0 = _catenary_newton(D, Z, L, w, ea, ne, H, V0)
-    if res > 1e-9 * L:
-        for j in range(ne):
-            for hf in (0.3, 0.03, 3.0, 0.003):
-                r1, H1, V1 = _catenary_newton(D, Z, L, w, ea, ne, hf * w_total, -(j + 0.5) * w)
-                if r1 < res:
-                    res, H, V0 = r1, H1, V1
-            if res <= 1e-9 * L:
-                break
-    l_u = L / ne
-    out = np.empty((max(ne - 1, 0), 3))
-    x = z = 0.0
-    for e in range(ne - 1):
-        tv = V0 + e * w
-        tn = math.sqrt(H * H + tv * tv)
-        ls = l_u * (1.0 + tn / ea)
-        x += ls * H / tn
-        z += ls * tv / tn
-        out[e, 0] = x * ex
-        out[e, 1] = x * ey
-        out[e, 2] = z
-    return out
+    _, H, V0 = _solve_chain(D, Z, L, w, ea, ne, H, V0, False)
+    return chain_nodes(H, V0, ex, ey, L / ne, w, ea, ne, False)
+
+
+@njit(cache=True, error_model="numpy")
+def touchdown_chain(top, L, w, ea, ne):
+    """Interior nodes of the chain with a flat run on the ground from the anchor, then a catenary
+    (kind 3); returns (converged, nodes)."""
+    D = math.sqrt(top[0] * top[0] + top[1] * top[1])
+    w_total = w * ne
+    res, H, V0 = _solve_chain(D, top[2], L, w, ea, ne, 0.3 * w_total, -0.5 * w, True)
+    ok = res < 1e-9 * L and H > 1e-9 * w_total
+    return ok, chain_nodes(H, V0, top[0] / D, top[1] / D, L / ne, w, ea, ne, True)
 
 
 def hanging_strands(top: np.ndarray, L: float, w: float, ea: float, ne: int) -> np.ndarray | None:
@@ -396,11 +342,9 @@ def static_tether(top, params: np.ndarray, n_nodes: int) -> np.ndarray:
         r = static_residual(drape, top, L, w, ea, ground)
         if r < best_res:
             best, best_res = drape, r
-    D = math.hypot(top[0], top[1])
-    if ground and best_res >= RESIDUAL_TOL and D > 1e-6:
-        ok, H, V0 = touchdown_chain(D, float(top[2]), L, w, ea, ne)
+    if ground and best_res >= RESIDUAL_TOL and math.hypot(top[0], top[1]) > 1e-6:
+        ok, cand = touchdown_chain(top, L, w, ea, ne)
         if ok:
-            cand = touchdown_nodes(H, V0, top[0] / D, top[1] / D, l_u, w, ea, ne)
             r = static_residual(cand, top, L, w, ea, ground)
             if r < best_res:
                 best, best_res = cand, r
