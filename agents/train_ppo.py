@@ -1,7 +1,7 @@
 """Train a PPO agent (stable-baselines3) on the batched tethered-hover env.
 
     python agents/train_ppo.py configs/train_residual_tethered.toml
-    tmav train configs/train_residual_tethered.toml [--out DIR] [--timesteps N] [--resume CKPT.zip]
+    tmav train configs/train_residual_tethered.toml [--out DIR] [--timesteps N] [--resume CKPT.zip] [--ship DIR]
 
 Read top to bottom: config -> vectorised env with observation/reward normalisation -> PPO ->
 callbacks (periodic evaluation on held-out seeds, checkpoints) -> learn -> save the policy
@@ -14,6 +14,8 @@ directory that ``agents/evaluate.py`` and ``tmav evaluate`` load:
     DIR/learning_curve.png evaluation RMS error (eq 26) against environment steps
     DIR/tb/                TensorBoard logs;  DIR/checkpoints/  periodic checkpoints
 
+``--ship DIR`` also copies the policy files (not the logs and checkpoints) to DIR, e.g.
+``agents/policies/residual_tethered``: that is how the shipped policies were made.
 Ctrl-C stops training and still writes the policy directory from the current weights.
 Runs on the CPU by default (``[ppo] device``).
 """
@@ -251,12 +253,26 @@ def _cpu() -> str:
     return cpu_name()
 
 
+SHIPPED_FILES = ("model.zip", "vecnormalize.pkl", "record.json", "config.toml", "learning_curve.png")
+
+
+def ship(run_dir: str | Path, dest: str | Path) -> Path:
+    """Copy a trained policy's files (no logs, no checkpoints) to ``dest``."""
+    dest = Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    for f in SHIPPED_FILES:
+        shutil.copyfile(Path(run_dir) / f, dest / f)
+    return dest
+
+
 def cli(argv: list[str] | None = None) -> int:
     """``tmav train CONFIG [options]``."""
     parser = argparse.ArgumentParser(prog="tmav train", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_arguments(parser)
     args = parser.parse_args(argv)
-    train(args.config, out=args.out, timesteps=args.timesteps, resume=args.resume, progress_bar=not args.no_progress)
+    out = train(args.config, out=args.out, timesteps=args.timesteps, resume=args.resume, progress_bar=not args.no_progress)
+    if args.ship:
+        print(f"shipped to {ship(out, args.ship)}")
     return 0
 
 
@@ -266,6 +282,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--timesteps", type=int, help="override [ppo] total_timesteps")
     ap.add_argument("--resume", help="a checkpoint .zip from DIR/checkpoints (its _vecnormalize.pkl beside it)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--ship", metavar="DIR", help="also copy the policy files to DIR (e.g. agents/policies/NAME)")
 
 
 if __name__ == "__main__":

@@ -35,7 +35,8 @@ E_TERM_PER_STEP = 7  # termination penalty per remaining step
 E_ATT_MATRIX = 8  # 1: rotation-matrix columns in obs, 0: quaternion
 E_OBS_WIND = 9  # 1: wind velocity appended to obs
 E_NOISE = 10  # 1: sensor noise on
-N_E = 11
+E_ERR_SQUARED = 11  # 1: reward_rms = -E^2 (m^2), 0: -E (m)
+N_E = 12
 
 # ---- per-step record (float64) ---------------------------------------------------------------
 R_POS = 0  # 3
@@ -256,7 +257,9 @@ def observe_one(state, prev_state, t, p, c, wind, gusts, n, target, action, prev
     for k in range(3):
         dk = action[k] - prev_action[k]
         da += dk * dk
-    r_rms = -rms if math.isfinite(rms) else -e[E_MAX_DISTANCE]
+    if not math.isfinite(rms):
+        rms = e[E_MAX_DISTANCE]
+    r_rms = -rms * rms if e[E_ERR_SQUARED] != 0.0 else -rms
     r_rate = -e[E_W_RATE] * da
     r_tilt = -e[E_W_TILT] * tilt if math.isfinite(tilt) else -e[E_W_TILT] * math.pi
     r_term = -(e[E_TERM_CONST] + e[E_TERM_PER_STEP] * remaining) if terminated else 0.0

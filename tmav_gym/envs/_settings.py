@@ -49,6 +49,7 @@ DEFAULTS: dict[str, Any] = {
     "max_distance": 20.0,
     "action_rate_weight": 0.1,
     "tilt_weight": 0.1,
+    "error_reward": "rms",
     "termination_penalty": "auto",
 }
 
@@ -249,11 +250,14 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
     max_dist = _number("max_distance", kw["max_distance"], positive=True)
     w_rate = _number("action_rate_weight", kw["action_rate_weight"], non_negative=True)
     w_tilt = _number("tilt_weight", kw["tilt_weight"], non_negative=True)
+    error_reward = _choice("error_reward", kw["error_reward"], ("rms", "squared"))
+    err_max = max_dist / math.sqrt(3.0)  # m, the largest eq 26 error inside the region
     tp = kw["termination_penalty"]
     if isinstance(tp, str):
         _choice("termination_penalty", tp, ("auto",))
         # the most a step can cost inside the region: |e| <= max_distance, |da|^2 <= 12, tilt <= pi
-        term_const, term_per_step = 0.0, max_dist / math.sqrt(3.0) + 12.0 * w_rate + math.pi * w_tilt
+        err_cost = err_max * err_max if error_reward == "squared" else err_max
+        term_const, term_per_step = 0.0, err_cost + 12.0 * w_rate + math.pi * w_tilt
     else:
         term_const, term_per_step = _number("termination_penalty", tp, non_negative=True), 0.0
 
@@ -310,6 +314,7 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
     e[K.E_ATT_MATRIX] = 1.0 if att_obs == "matrix" else 0.0
     e[K.E_OBS_WIND] = 1.0 if observe_wind else 0.0
     e[K.E_NOISE] = 1.0 if noise_on else 0.0
+    e[K.E_ERR_SQUARED] = 1.0 if error_reward == "squared" else 0.0
 
     resolved = dict(kw)
     resolved["config"] = cfg

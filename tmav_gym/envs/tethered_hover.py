@@ -106,7 +106,7 @@ class TetheredHoverEnv(gym.Env):
     ``e = r - r_d``), per step::
 
         reward = reward_rms + reward_action_rate + reward_tilt + reward_termination
-        reward_rms         = -E                                   (m)
+        reward_rms         = -E   (m; or -E^2 in m^2 with error_reward="squared")
         reward_action_rate = -action_rate_weight * |a_t - a_{t-1}|^2   (weight 0.1)
         reward_tilt        = -tilt_weight * tilt                   (rad, body Z from vertical; weight 0.1)
         reward_termination = -(remaining steps) * (max_distance / sqrt(3) + 12 action_rate_weight
@@ -178,6 +178,7 @@ class TetheredHoverEnv(gym.Env):
     | `max_distance`         | `20.0`          | m, radius of the region around `r_d` |
     | `action_rate_weight`   | `0.1`           | weight of `reward_action_rate` |
     | `tilt_weight`          | `0.1`           | 1/rad, weight of `reward_tilt` |
+    | `error_reward`         | `"rms"`         | `"rms"`: reward_rms = -E; `"squared"`: -E^2, whose episode sum is the episode RMS squared (times the steps) |
     | `termination_penalty`  | `"auto"`        | `"auto"` (see Rewards) or a fixed non-negative number |
     | `render_mode`          | `None`          | no rendering; use `tmav_gym.replay` on the infos |
 
