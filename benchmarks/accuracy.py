@@ -80,16 +80,22 @@ def non_tether_force(y, wrench, t, p, wind, gusts):
     return f
 
 
-def reference_run(case: str, t_end: float, rtol: float = 1e-8) -> Run:
-    cfg, p, c, n, wind, gusts, target, y = setup(case)
-    K = int(round(t_end / HOLD_S))
-    m = y.shape[0]
+def new_records(y, K: int, p, wind, gusts, n):
+    """Sample times and (position, tension at the vehicle, tether impulse) records, sample 0 filled."""
     times = np.arange(K + 1) * HOLD_S
     pos = np.empty((K + 1, 3))
     ten = np.empty(K + 1)
     imp = np.zeros((K + 1, 3))
     pos[0] = y[S_POS:S_POS + 3]
     ten[0] = tether_readout(y, 0.0, p, wind, gusts, n)[1]
+    return times, pos, ten, imp
+
+
+def reference_run(case: str, t_end: float, rtol: float = 1e-8) -> Run:
+    cfg, p, c, n, wind, gusts, target, y = setup(case)
+    K = int(round(t_end / HOLD_S))
+    m = y.shape[0]
+    times, pos, ten, imp = new_records(y, K, p, wind, gusts, n)
     t0 = time.perf_counter()
     for k in range(K):
         wrench, y = held_wrench(y, target, p, c)
@@ -134,12 +140,7 @@ def scheme_run(case: str, t_end: float, integrator: str = "fixed", h: float = HO
     K = int(round(t_end / HOLD_S))
     sub = int(round(HOLD_S / h))
     mass = cfg.vehicle.mass
-    times = np.arange(K + 1) * HOLD_S
-    pos = np.empty((K + 1, 3))
-    ten = np.empty(K + 1)
-    imp = np.zeros((K + 1, 3))
-    pos[0] = y[S_POS:S_POS + 3]
-    ten[0] = tether_readout(y, 0.0, p, wind, gusts, n)[1]
+    times, pos, ten, imp = new_records(y, K, p, wind, gusts, n)
     substeps = 0
     t0 = time.perf_counter()
     for k in range(K):
