@@ -211,6 +211,8 @@ def main(argv=None) -> int:
             ("fixed 0.5 ms", "fixed", 5e-4),
             ("fixed 0.25 ms", "fixed", 2.5e-4),
             ("fixed 0.125 ms", "fixed", 1.25e-4),
+            ("fixed 0.0625 ms", "fixed", 6.25e-5),
+            ("fixed 0.03125 ms", "fixed", 3.125e-5),
             ("accurate 2 ms", "accurate", 2e-3),
         ):
             rows[label] = compare(scheme_run(case, t_end, integ, h), ref)

@@ -170,7 +170,7 @@ class SimParams:
 
     sim_dt: float = 0.002  # s, physics step (the paper's T)
     integrator: str = "fixed"  # "fixed": one ROS2 step per sim_dt; "accurate": ``substeps`` per sim_dt
-    substeps: int = 16  # ROS2 steps per sim_dt in the "accurate" mode (16: meets the Radau bars)
+    substeps: int = 64  # ROS2 steps per sim_dt in the "accurate" mode (64: meets the Radau bars)
 
     def validate(self) -> None:
         _positive("sim.sim_dt", self.sim_dt)

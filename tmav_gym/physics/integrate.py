@@ -643,9 +643,11 @@ def step_substepped(state, wrench, t, h, p, wind, gusts, n, substeps):
 
     Why not one 2 ms step: a stretched chain relaxes its strain through the dampers with rates up
     to about 4 EA / (l_u d) ~ 800 1/s (9 nodes), which a 2 ms ROS2 step keeps stable but not
-    accurate (h lambda ~ 1.6); slack/taut snaps excite those modes. At 1/16 of 2 ms (h lambda ~ 0.1)
-    the Radau comparison in ``benchmarks/accuracy.py`` meets its bars; locating the switches inside
-    a 2 ms step does not, since the kinks are not where the error comes from.
+    accurate (h lambda ~ 1.6); slack/taut snaps excite those modes. The default 64 sub-steps
+    (31 us) meet the bars of the Radau comparison in ``benchmarks/accuracy.py`` in all three cases;
+    16 were enough for the taut and slack cases but not for the paper's hover started from a
+    vertical tether (8.8 % force error). Locating the switches inside a 2 ms step does not help:
+    the kinks are not where the error comes from.
     """
     y = state.copy()
     _step_substepped_inplace(y, wrench[0], wrench[1], wrench[2], wrench[3], t, h, p, wind, gusts, n, substeps,
