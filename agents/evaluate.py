@@ -141,7 +141,8 @@ def plot(results: list[dict], path: Path) -> None:
                 errs.append(r["rms_ci95"])
             ax.bar(np.arange(len(groups)) + (k - (len(names) - 1) / 2) * width, vals, width, yerr=errs, label=name, capsize=2)
         ax.set_xticks(np.arange(len(groups)), groups)
-        ax.set_ylabel("mean episode RMS error, eq 26 (m)")
+        ax.set_yscale("log")  # a failing policy sits metres above the rest
+        ax.set_ylabel("mean episode RMS error, eq 26 (m, log scale)")
         ax.set_title(f"{config}: paper's cases and held-out random winds")
         ax.grid(axis="y", alpha=0.3)
         ax.legend(fontsize=8)
