@@ -87,12 +87,6 @@ def _body_z_vertical(state):
     return _rotation9(state[S_QUAT], state[S_QUAT + 1], state[S_QUAT + 2], state[S_QUAT + 3])[8]
 
 
-@njit(cache=True, fastmath=FASTMATH)
-def body_z_vertical(state):
-    """v_3: vertical component of the body Z axis."""
-    return _body_z_vertical(state)
-
-
 @njit(cache=True, fastmath=FASTMATH, inline="always")
 def _baseline_command3(state, target, c):
     """``baseline_command`` as a 3-tuple."""

@@ -254,15 +254,6 @@ def _store9(out, b, v):
     out[b, 2, 0], out[b, 2, 1], out[b, 2, 2] = v[6], v[7], v[8]
 
 
-@njit(cache=True, fastmath=FASTMATH)
-def inv3(a, out):
-    """out = inverse of the 3x3 matrix a, by cofactors."""
-    v = _inv9(a[0, 0], a[0, 1], a[0, 2], a[1, 0], a[1, 1], a[1, 2], a[2, 0], a[2, 1], a[2, 2])
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = v[3 * i + j]
-
-
 @njit(cache=True, fastmath=FASTMATH, inline="always")
 def _stiffness_block(kx, kv, e, gh, gh2):
     """Element e's block -gh Kv - gh^2 Kx of S = M - gh Kv - gh^2 Kx, as a row-major 9-tuple."""
@@ -427,16 +418,6 @@ def _split_into(dy, n, rx, rv):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _split(dy, n):
-    """Translational blocks (nb, 3) of a state derivative: interior nodes then the vehicle."""
-    nb = n - 1
-    rx = np.empty((nb, 3))
-    rv = np.empty((nb, 3))
-    _split_into(dy, n, rx, rv)
-    return rx, rv
-
-
-@njit(cache=True, fastmath=FASTMATH)
 def _merge(out, kpos, kvel, n):
     nb = n - 1
     nf = n - 2
@@ -476,22 +457,6 @@ def _mark_stretched(state, dy, h, ahead, n, p, active):
             grown += 1
         x0, y0, z0 = x1, y1, z1
     return grown
-
-
-@njit(cache=True, fastmath=FASTMATH)
-def _stretched(state, n, p):
-    """Which elements are stretched (their axial law active) at a state."""
-    out = np.zeros(n - 1, dtype=np.bool_)
-    _mark_stretched(state, state, 0.0, False, n, p, out)
-    return out
-
-
-@njit(cache=True, fastmath=FASTMATH)
-def _stretched_ahead(state, dy, h, n, p):
-    """Which elements are stretched at the explicit prediction state + h dy (positions only)."""
-    out = np.zeros(n - 1, dtype=np.bool_)
-    _mark_stretched(state, dy, h, True, n, p, out)
-    return out
 
 
 @njit(cache=True, fastmath=FASTMATH)
