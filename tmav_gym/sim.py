@@ -12,22 +12,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .control.attitude import _attitude_wrench4, attitude_wrench  # noqa: F401
-from .control.saturated import (  # noqa: F401
-    _saturate3,
-    _saturated_thrust_vector3,
-    saturate_thrust_vector,
-    saturated_thrust_vector,
-)
+from .control.attitude import _attitude_wrench4
+from .control.saturated import _saturate3, _saturated_thrust_vector3
 from .physics.statics import ground_coil, static_tether
-from .physics.integrate import (  # noqa: F401
-    _step_fixed_inplace,
-    _step_substepped_inplace,
-    _workspace,
-    step_fixed,
-    step_substepped,
-    tether_state,
-)
+from .physics.integrate import _step_fixed_inplace, _step_substepped_inplace, _workspace, tether_state
 from .physics.params import (
     FASTMATH,
     P_TETHER_LENGTH,
@@ -39,7 +27,7 @@ from .physics.params import (
     S_VEL,
     state_size,
 )
-from .physics.vehicle import _rotation9, rotation_matrix  # noqa: F401
+from .physics.vehicle import _rotation9
 
 INTEGRATOR_FIXED = 0
 INTEGRATOR_ACCURATE = 1
