@@ -57,9 +57,14 @@ PPO_DEFAULTS = {
     "ent_coef": 0.0,
     "vf_coef": 0.5,
     "max_grad_norm": 0.5,
+    "normalize_advantage": True,
     "log_std_init": -1.0,
     "net_arch": [64, 64],
     "device": "cpu",
+    # env-steps at the start during which only the value function learns (the policy stays the
+    # initial one: zero residual = the paper's controller), so the first policy updates follow a
+    # fitted critic instead of an untrained one
+    "critic_warmup_steps": 0,
 }
 RUN_DEFAULTS = {"seed": 0, "eval_every": 100_000, "eval_episodes": 64, "checkpoint_every": 250_000, "name": None}
 
@@ -159,7 +164,8 @@ def train(config_path: str, out: str | None = None, timesteps: int | None = None
 
     # 3. PPO
     ppo_kwargs = {k: hp[k] for k in ("n_steps", "batch_size", "n_epochs", "learning_rate", "gamma", "gae_lambda",
-                                     "clip_range", "ent_coef", "vf_coef", "max_grad_norm")}
+                                     "clip_range", "ent_coef", "vf_coef", "max_grad_norm",
+                                     "normalize_advantage")}
     policy_kwargs = {"net_arch": list(hp["net_arch"]), "log_std_init": hp["log_std_init"]}
     if resume:
         model = PPO.load(resume, env=norm, device=hp["device"], tensorboard_log=str(out_dir / "tb"))
@@ -186,7 +192,25 @@ def train(config_path: str, out: str | None = None, timesteps: int | None = None
                 self.logger.record("eval/failure_rate", res["failure_rate"])
             return True
 
+    class CriticWarmup(BaseCallback):
+        """Freeze the policy's own parameters (not the value function's) for the first steps."""
+
+        def _actor_parameters(self):
+            p = self.model.policy
+            yield p.log_std
+            yield from p.action_net.parameters()
+            yield from p.mlp_extractor.policy_net.parameters()
+
+        def _on_rollout_start(self) -> None:
+            frozen = self.num_timesteps < hp["critic_warmup_steps"]
+            for param in self._actor_parameters():
+                param.requires_grad_(not frozen)
+
+        def _on_step(self) -> bool:
+            return True
+
     callbacks = CallbackList([
+        CriticWarmup(),
         Evaluate(),
         CheckpointCallback(max(run["checkpoint_every"] // hp["num_envs"], 1), str(out_dir / "checkpoints"),
                            name_prefix="ppo", save_vecnormalize=True),
