@@ -2,9 +2,11 @@
 
 Every function here is a pure function of arrays. The batched versions run the single-env
 functions in a loop over the envs, so environment ``i`` of a batch computes exactly what a single
-env computes. The physics itself is ``sim.advance`` / ``sim.advance_batch`` (parallel over envs),
-called from Python; these kernels are serial (they cost ~2 us per env against the physics' ~45 us,
-and a second parallel region per step is slower whenever the cores are shared).
+env computes. A step is ``step_one`` (prepare -> ``sim`` physics -> observe, one compiled function
+per env): the single env calls it through ``step``, the batch through ``step_batch``, one parallel
+region per step (so the observation, ~2 us per env, runs on all cores too). Both call the same
+compiled ``step_one``, which keeps env ``i`` of a batch bit for bit equal to the single env (code
+fused differently gets different fast-math code generation, and with it different last bits).
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .. import sim
 from ..control.saturated import C_F_MAX, C_F_MIN, C_PHI_MAX, saturate_thrust_vector
@@ -288,9 +290,8 @@ def observe_batch(states, prev_states, times, p, c, winds, gusts, n, targets, ac
     ``prev_states``. ``noise`` is (N, steps + 1, d) (or (N, 1, d) when noise is off), ``noise_row``
     (N,) picks each env's row.
 
-    Serial on purpose: ~2 us per env, and a second parallel region per step (after
-    ``sim.advance_batch``'s) measured slower whenever the cores are shared (PPO's torch threads,
-    other jobs), because a region waits for its slowest, possibly descheduled, thread."""
+    Serial: the step itself runs it per env inside ``step_batch``'s parallel region; this is for
+    resets and the guarded rare path."""
     n_env = states.shape[0]
     d = obs_high.shape[0]
     obs = np.empty((n_env, d), dtype=np.float32)
@@ -352,3 +353,68 @@ def baseline_actions_from_obs(obs, targets, c, e, att_matrix):
         out[i] = direct_action(sim.baseline_command(from_state, targets[i], c), c)
     return out
 
+
+@njit(cache=True)
+def step_one(action, state, t, t1, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps, target, e,
+             prev_action, noise, noise_std, obs_high, armed, remaining, ws, scratch, y, new_out, a_out, cmd_out, obs_out,
+             rec_out, nodes_out):
+    """One control step of one env: ``prepare_one``, the physics (``sim.advance``, on the scratch state
+    ``y``, with its ``_workspace`` ``ws`` and a (3,) ``scratch``) from time t, then ``observe_one`` at
+    time t1; the new state into ``new_out`` (``state`` again if the result is not finite)."""
+    prepare_one(action, state, target, c, e, a_out, cmd_out)
+    for j in range(state.shape[0]):
+        y[j] = state[j]
+    sim._advance_inplace(y, cmd_out, t, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps, ws,
+                         scratch)
+    observe_one(y, state, t1, p, c, wind, gusts, n, target, a_out, prev_action, cmd_out, noise, noise_std,
+                obs_high, e, armed, remaining, obs_out, rec_out, nodes_out)
+    src = state if rec_out[R_NONFINITE] != 0.0 else y
+    for j in range(state.shape[0]):
+        new_out[j] = src[j]
+
+
+@njit(cache=True)
+def step(action, state, t, t1, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps, target, e,
+         prev_action, noise, noise_std, obs_high, armed, remaining):
+    """``step_one`` for the single env: (ok, new state, clipped action, command, obs, record, nodes);
+    ok is False (and nothing is computed) when the action contains NaN."""
+    m = state.shape[0]
+    new = np.empty(m)
+    a = np.empty(3)
+    cmd = np.empty(3)
+    obs = np.empty(obs_high.shape[0], dtype=np.float32)
+    rec = np.empty(N_REC)
+    nodes = np.empty((n, 3))
+    for j in range(3):
+        if action[j] != action[j]:
+            return False, new, a, cmd, obs, rec, nodes
+    step_one(action, state, t, t1, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps, target, e,
+             prev_action, noise, noise_std, obs_high, armed, remaining, sim._workspace(n, m), np.empty(3), np.empty(m),
+             new, a, cmd, obs, rec, nodes)
+    return True, new, a, cmd, obs, rec, nodes
+
+
+@njit(cache=True, parallel=True)
+def step_batch(actions, states, times, times1, h, n_substeps, p, c, winds, gusts, n, integrator, accurate_substeps,
+               targets, e, prev_actions, noise, noise_row, noise_std, obs_high, armed, remaining):
+    """``step_one`` for N envs, parallel over chunks of ``sim.BATCH_CHUNK`` envs (one workspace and
+    one scratch state per chunk). Arrays as in ``observe_batch``; returns (new states, clipped
+    actions, commands, obs, records, nodes)."""
+    n_env = states.shape[0]
+    m = states.shape[1]
+    new = np.empty_like(states)
+    a = np.empty((n_env, 3))
+    cmd = np.empty((n_env, 3))
+    obs = np.empty((n_env, obs_high.shape[0]), dtype=np.float32)
+    rec = np.empty((n_env, N_REC))
+    nodes = np.empty((n_env, n, 3))
+    n_chunks = (n_env + sim.BATCH_CHUNK - 1) // sim.BATCH_CHUNK
+    for ci in prange(n_chunks):
+        ws = sim._workspace(n, m)
+        scratch = np.empty(3)
+        y = np.empty(m)
+        for i in range(ci * n_env // n_chunks, (ci + 1) * n_env // n_chunks):
+            step_one(actions[i], states[i], times[i], times1[i], h, n_substeps, p, c, winds[i], gusts[i], n,
+                     integrator, accurate_substeps, targets[i], e, prev_actions[i], noise[i, noise_row[i]], noise_std,
+                     obs_high, armed[i], remaining[i], ws, scratch, y, new[i], a[i], cmd[i], obs[i], rec[i], nodes[i])
+    return new, a, cmd, obs, rec, nodes

@@ -295,7 +295,7 @@ class TetheredHoverEnv(gym.Env):
         if self._state is None:
             raise gym.error.ResetNeeded("TetheredHover: call reset() before step()")
         a = action
-        if type(a) is not np.ndarray or a.shape != (3,) or a.dtype.kind != "f":
+        if type(a) is not np.ndarray or a.shape != (3,) or a.dtype != np.float64:  # one kernel signature
             a = np.asarray(action, dtype=np.float64)
             if a.shape != (3,):
                 if a.size != 3:
@@ -307,21 +307,15 @@ class TetheredHoverEnv(gym.Env):
         k1 = k + 1
         noise = ep.noise[k1] if s.noise_on and k1 < ep.noise.shape[0] else ep.noise[0]
         remaining = s.n_steps - k1 if k1 < s.n_steps else 0
-        # three compiled calls: the physics is ``sim.advance`` itself, called from here exactly as
-        # ``sim.advance_batch`` runs it per env (fusing it into this module's kernel changes the
-        # fast-math code generation, and with it the last bits)
-        ok, a_clip, cmd = K.prepare_checked(a, self._state, s.target, s.c, s.e)
-        if ok:
-            try:
-                new = sim.advance(self._state, cmd, k * s.ctrl_dt, s.h, s.n_substeps, s.p, s.c, ep.wind, ep.gusts,
-                                  s.n, s.integrator, s.accurate_substeps)
-                obs, rec, nodes = K.observe(new, self._state, k1 * s.ctrl_dt, s.p, s.c, ep.wind, ep.gusts, s.n,
-                                            s.target, a_clip, self._prev_action, cmd, noise, s.noise_std, s.obs_high,
-                                            s.e, self._armed, remaining)
-                if rec[K.R_NONFINITE] != 0.0:
-                    new = self._state
-            except _PHYSICS_ERRORS:
-                ok, obs, rec, nodes, new, a_clip = self._step_guarded(a, k, noise, remaining)
+        # one compiled call, ``K.step_one`` per env exactly as ``K.step_batch`` runs it (the same
+        # compiled code, so env i of a batch is this env bit for bit)
+        try:
+            ok, new, a_clip, cmd, obs, rec, nodes = K.step(
+                a, self._state, k * s.ctrl_dt, k1 * s.ctrl_dt, s.h, s.n_substeps, s.p, s.c, ep.wind, ep.gusts, s.n,
+                s.integrator, s.accurate_substeps, s.target, s.e, self._prev_action, noise, s.noise_std, s.obs_high,
+                self._armed, remaining)
+        except _PHYSICS_ERRORS:
+            ok, obs, rec, nodes, new, a_clip = self._step_guarded(a, k, noise, remaining)
         if not ok:
             raise ValueError(f"TetheredHover: action contains NaN: {action!r}")
         self._state = new

@@ -1,10 +1,10 @@
-"""Batched hover envs: N environments as arrays, advanced by one ``sim.advance_batch`` call.
+"""Batched hover envs: N environments as arrays, advanced by one ``_kernels.step_batch`` call.
 
 :class:`HoverBatch` is the engine (no Gymnasium or SB3 API): per-env arrays, per-env
-``np.random.Generator`` seeded like a single env, and the three compiled calls of a step
-(``prepare_batch`` -> ``sim.advance_batch`` -> ``observe_batch``), with no Python loop over envs in a
-step. Resets (sampling wind, start and noise) loop in Python over the envs being reset; they are
-rare (once per episode per env).
+``np.random.Generator`` seeded like a single env, and the step as one compiled, parallel call
+(``step_batch``: prepare -> physics -> observe per env), with no Python loop over envs in a step.
+Resets (sampling wind, start and noise) loop in Python over the envs being reset; they are rare
+(once per episode per env).
 
 :class:`TetheredHoverVectorEnv` is the Gymnasium ``VectorEnv`` (the ids' ``vector_entry_point``,
 ``AutoresetMode.NEXT_STEP``); ``tmav_gym.envs.sb3_vec.TetheredHoverSB3VecEnv`` is the
@@ -139,24 +139,20 @@ class HoverBatch:
         updates the per-env arrays (the caller resets finished envs)."""
         s = self.s
         a = self.check_actions(actions)
-        a_clip, cmd = K.prepare_batch(a, self.states, self.targets, s.c, s.e)
         prev = self.states
-        times = self.steps * s.ctrl_dt
-        try:
-            new = sim.advance_batch(prev, cmd, times, s.h, s.n_substeps, s.p, s.c, self.winds, self.gusts, s.n,
-                                    s.integrator, s.accurate_substeps)
-        except _PHYSICS_ERRORS:
-            new = self._advance_each(prev, cmd, times)
         steps1 = self.steps + 1
+        times = self.steps * s.ctrl_dt
+        times1 = steps1 * s.ctrl_dt
         rows = np.minimum(steps1, self._n_rows - 1) if s.noise_on else self._zero_rows
         remaining = np.maximum(s.n_steps - steps1, 0)
-        args = (prev, steps1 * s.ctrl_dt, s.p, s.c, self.winds, self.gusts, s.n, self.targets, a_clip,
-                self.prev_actions, cmd, self.noise, rows, s.noise_std, s.obs_high, s.e, self.armed, remaining)
         try:
-            obs, rec, nodes = K.observe_batch(new, *args)
+            new, a_clip, cmd, obs, rec, nodes = K.step_batch(
+                a, prev, times, times1, s.h, s.n_substeps, s.p, s.c, self.winds, self.gusts, s.n, s.integrator,
+                s.accurate_substeps, self.targets, s.e, self.prev_actions, self.noise, rows, s.noise_std, s.obs_high,
+                self.armed, remaining)
         except _PHYSICS_ERRORS:
-            obs, rec, nodes = self._observe_each(new, *args)
-        self.states = new  # rows that were not finite were rolled back by observe_batch
+            new, a_clip, obs, rec, nodes = self._step_guarded(a, prev, times, times1, rows, remaining)
+        self.states = new  # rows that were not finite were rolled back
         self.prev_actions = a_clip
         self.steps = steps1
         self.armed = rec[:, K.R_ARMED] != 0.0
@@ -166,6 +162,24 @@ class HoverBatch:
         terminated = rec[:, K.R_TERMINATED] != 0.0
         truncated = steps1 >= s.n_steps
         return obs, rec, nodes, reward, terminated, truncated
+
+    def _step_guarded(self, a, prev, times, times1, rows, remaining):
+        """Rare path (an arithmetic error inside ``step_batch``): the step in three calls, the physics
+        and the readout each guarded per env, as the single env's ``_step_guarded`` does."""
+        s = self.s
+        a_clip, cmd = K.prepare_batch(a, prev, self.targets, s.c, s.e)
+        try:
+            new = sim.advance_batch(prev, cmd, times, s.h, s.n_substeps, s.p, s.c, self.winds, self.gusts, s.n,
+                                    s.integrator, s.accurate_substeps)
+        except _PHYSICS_ERRORS:
+            new = self._advance_each(prev, cmd, times)
+        args = (prev, times1, s.p, s.c, self.winds, self.gusts, s.n, self.targets, a_clip, self.prev_actions, cmd,
+                self.noise, rows, s.noise_std, s.obs_high, s.e, self.armed, remaining)
+        try:
+            obs, rec, nodes = K.observe_batch(new, *args)
+        except _PHYSICS_ERRORS:
+            obs, rec, nodes = self._observe_each(new, *args)
+        return new, a_clip, obs, rec, nodes
 
     def _observe_each(self, new, prev, *rest):
         """Rare path: an arithmetic error in the batched readout; find the env(s), mark them non-finite."""

@@ -431,8 +431,8 @@ def _merge(out, kpos, kvel, n):
 
 @njit(cache=True, fastmath=FASTMATH)
 def _mark_stretched(state, dy, h, ahead, n, p, active):
-    """Set ``active[e]`` for every element stretched (its axial law active) at the state, or with
-    ``ahead`` at the explicit prediction state + h dy (positions only); returns how many it newly set."""
+    """Set ``active[e]`` for every element stretched (its axial law active) at the state and, with
+    ``ahead``, at the explicit prediction state + h dy (positions only); returns how many it newly set."""
     ne = n - 1
     grown = 0
     if p[P_TENSION_ONLY] == 0.0:
@@ -443,16 +443,19 @@ def _mark_stretched(state, dy, h, ahead, n, p, active):
         return grown
     l_u2 = (p[P_TETHER_LENGTH] / ne) ** 2
     nf = n - 2
-    x0 = y0 = z0 = 0.0
+    x0 = y0 = z0 = 0.0  # element e's near node, now and (a) at the prediction
+    ax0 = ay0 = az0 = 0.0
     for e in range(ne):
         i = S_NODES + 3 * e if e < nf else S_POS
+        x1, y1, z1 = state[i], state[i + 1], state[i + 2]
+        stretched = (x1 - x0) ** 2 + (y1 - y0) ** 2 + (z1 - z0) ** 2 > l_u2
         if ahead:
-            x1 = state[i] + h * dy[i]
-            y1 = state[i + 1] + h * dy[i + 1]
-            z1 = state[i + 2] + h * dy[i + 2]
-        else:
-            x1, y1, z1 = state[i], state[i + 1], state[i + 2]
-        if (x1 - x0) ** 2 + (y1 - y0) ** 2 + (z1 - z0) ** 2 > l_u2 and not active[e]:
+            ax1 = x1 + h * dy[i]
+            ay1 = y1 + h * dy[i + 1]
+            az1 = z1 + h * dy[i + 2]
+            stretched = stretched or (ax1 - ax0) ** 2 + (ay1 - ay0) ** 2 + (az1 - az0) ** 2 > l_u2
+            ax0, ay0, az0 = ax1, ay1, az1
+        if stretched and not active[e]:
             active[e] = True
             grown += 1
         x0, y0, z0 = x1, y1, z1
@@ -527,7 +530,6 @@ def _ros2_into(state, f_thrust, tau0, tau1, tau2, t, h, p, wind, gusts, n, ws, o
     for e in range(ne):
         active[e] = False
         geo_tension[e] = 0.0 if tension[e] < 0.0 else tension[e]
-    _mark_stretched(state, f0, h, False, n, p, active)
     _mark_stretched(state, f0, h, True, n, p, active)
     _axial_jacobian_state(axis, length, rate, state, geo_tension, active, p, n, kx, kv)
     _factorise_into(kx, kv, masses, gh, off, pivots_inv, mult)
