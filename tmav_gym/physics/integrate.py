@@ -22,6 +22,10 @@ step must be implicit in it, otherwise the step is unstable.
 
 ``step_fixed`` takes one ROS2 step per physics step (the fast default); ``step_substepped`` takes
 several (the accurate mode; see its docstring for why sub-steps and not switch location).
+
+The kernels of one step are compiled with ``error_model="numpy"``: a division by zero gives inf or
+nan (which the envs flag as a non-finite state) instead of raising. Without the raise paths numba
+can prune the reference counts (atomic adds) of their array arguments, ~7 % of a step.
 """
 
 import math
@@ -94,7 +98,7 @@ def tether_state(state, t, p, wind, gusts, n):
     return nodes, vel, axis, length, rate, tension, force
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _rates_core(state, f_thrust, tau0, tau1, tau2, t, p, wind, gusts, n, dy, axis, length, rate, tension):
     """``rates_into`` with the wrench as scalars (the hot path; no allocation)."""
     m = p[P_MASS]
@@ -264,7 +268,7 @@ def _stiffness_block(kx, kv, e, gh, gh2):
     )
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _factorise_into(kx, kv, masses, gh, off, pivots_inv, mult):
     """``factorise`` into preallocated (nb, 3, 3) blocks ``off``, ``pivots_inv``, ``mult``; the 3x3 blocks
     of one step are kept in registers."""
@@ -345,7 +349,7 @@ def _kx_coupling(kx, e, gh, r, nf):
     )
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _solve_stage_flat(pivots_inv, mult, off, kx, masses, gh, r, k, n):
     """``solve_stage`` on state-layout vectors: the translational blocks of ``r`` (a state derivative)
     in, those of ``k`` out; the other entries of ``k`` are left alone. ``k`` may be ``r``."""
@@ -429,18 +433,13 @@ def _merge(out, kpos, kvel, n):
             out[iv + k] = kvel[b, k]
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _mark_stretched(state, dy, h, ahead, n, p, active):
     """Set ``active[e]`` for every element stretched (its axial law active) at the state and, with
     ``ahead``, at the explicit prediction state + h dy (positions only); returns how many it newly set."""
     ne = n - 1
     grown = 0
-    if p[P_TENSION_ONLY] == 0.0:
-        for e in range(ne):
-            if not active[e]:
-                active[e] = True
-                grown += 1
-        return grown
+    tension_only = p[P_TENSION_ONLY] != 0.0
     l_u2 = (p[P_TETHER_LENGTH] / ne) ** 2
     nf = n - 2
     x0 = y0 = z0 = 0.0  # element e's near node, now and (a) at the prediction
@@ -455,14 +454,14 @@ def _mark_stretched(state, dy, h, ahead, n, p, active):
             az1 = z1 + h * dy[i + 2]
             stretched = stretched or (ax1 - ax0) ** 2 + (ay1 - ay0) ** 2 + (az1 - az0) ** 2 > l_u2
             ax0, ay0, az0 = ax1, ay1, az1
-        if stretched and not active[e]:
+        if (stretched or not tension_only) and not active[e]:  # eq 8 literally: every element is active
             active[e] = True
             grown += 1
         x0, y0, z0 = x1, y1, z1
     return grown
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _axial_jacobian_state(axis, length, rate, state, tension, active, p, n, kx, kv):
     """``axial_jacobian`` into kx, kv, with the node velocities read from the state vector."""
     ne = n - 1
@@ -505,7 +504,7 @@ def _workspace(n, m):
     )
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _ros2_into(state, f_thrust, tau0, tau1, tau2, t, h, p, wind, gusts, n, ws, out):
     """``ros2_step`` into ``out`` with a ``_workspace``; ``out`` may be ``state`` (stepped in place)."""
     f0, y1, k1, k2, axis, length, rate, tension, geo_tension, active, masses, kx, kv, off, pivots_inv, mult = ws
@@ -560,7 +559,7 @@ def ros2_step(state, wrench, t, h, p, wind, gusts, n):
     return out
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def project(state, n, p):
     """After a step: unit quaternion, and (with the ground on) nothing below z = 0.
 
