@@ -1,0 +1,153 @@
+"""How much lower than the paper's controller can any policy get in free flight? A lower bound on
+the start-recovery part of the episode RMS error (eq 26), on the evaluation's own starts.
+
+    python -m benchmarks.free_flight_bound [--episodes 100]
+
+In free flight the episode RMS error is mostly the recovery from the start offset (the env draws
+U(-0.5, 0.5) m and U(-0.5, 0.5) m/s per axis): the paper's controller scores 0.062 m at every
+wind amplitude. This script takes the first ``--episodes`` starts of the held-out random-wind set
+(``agents/evaluate.py``'s test seeds) and, per axis, compares
+
+* the paper's saturated PD law (eqs 21-24, gains from M_p = 0.02, t_p = 2 s) and
+* the best open-loop acceleration history for that start (a box-constrained least-squares problem,
+  ``scipy.optimize.lsq_linear``: minimise the integral of e^2 over 4 s),
+
+on the same linear model: each horizontal axis a double integrator driven through the attitude
+loop (a second-order lag, w_a = 20 rad/s, zeta_a = 0.9, from ``config.AttitudeParams``) with its
+acceleration limited to g tan(phi_max); the vertical axis a double integrator limited by f_min and
+f_max. The optimum knows the start exactly, ignores the coupling of the two horizontal axes
+through the tilt limit and the rotor limits, so no real policy can do better than it: it bounds
+from below what learning could reach. Wind is left out (it adds a few mm in free flight).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import numpy as np
+from scipy.linalg import expm
+from scipy.optimize import lsq_linear
+
+from tmav_gym.config import SimConfig
+
+CTRL_DT = 0.02  # s, the env's control step (the command is held over it)
+HORIZON = 4.0  # s, long enough for every recovery to end
+EPISODE = 10.0  # s, the env's episode (the RMS averages over it)
+
+
+def axis_model(lag: tuple[float, float] | None) -> tuple[np.ndarray, np.ndarray]:
+    """Discrete (A, b) of one axis, state [e, e_dot] or [e, e_dot, a, a_dot], input the commanded
+    acceleration held over a control step; ``lag`` = (w_a, zeta_a) puts the attitude loop between."""
+    if lag is None:
+        a = np.array([[0.0, 1.0], [0.0, 0.0]])
+        b = np.array([0.0, 1.0])
+    else:
+        w, z = lag
+        a = np.array([[0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [0, 0, -w * w, -2 * z * w]], dtype=float)
+        b = np.array([0.0, 0.0, 0.0, w * w])
+    k = a.shape[0]
+    m = expm(np.block([[a, b[:, None]], [np.zeros((1, k + 1))]]) * CTRL_DT)
+    return m[:k, :k], m[:k, k]
+
+
+def free_and_forced(ad, bd) -> tuple[np.ndarray, np.ndarray]:
+    """The position error's response to the start (``F x0``: rows = steps) and to the inputs
+    (``B u``, lower-triangular Toeplitz) over the horizon."""
+    steps = int(round(HORIZON / CTRL_DT))
+    k = ad.shape[0]
+    F = np.empty((steps, k))
+    impulse = np.empty(steps)
+    p = np.eye(k)
+    s = bd.copy()
+    for i in range(steps):
+        p = ad @ p
+        F[i] = p[0]
+        impulse[i] = s[0]
+        s = ad @ s
+    B = np.zeros((steps, steps))
+    for j in range(steps):
+        B[j:, j] = impulse[:steps - j]
+    return F, B
+
+
+def optimal_cost(F, B, x0, lo, hi) -> float:
+    """min over bounded held accelerations of the integral of e^2 (m^2 s) from state x0
+    (bounded-variable least squares)."""
+    free = F @ x0
+    res = lsq_linear(B, -free, bounds=(lo, hi), method="bvls")
+    return CTRL_DT * float(np.sum((free + B @ res.x) ** 2))
+
+
+def pd_cost(ad, bd, x0, kp, kd, lo, hi) -> float:
+    """The same integral under the paper's law u = sat(-k_p e - k_d e_dot)."""
+    s = x0.copy()
+    total = 0.0
+    for _ in range(int(round(HORIZON / CTRL_DT))):
+        u = min(max(-kp * s[0] - kd * s[1], lo), hi)
+        s = ad @ s + bd * u
+        total += CTRL_DT * s[0] ** 2
+    return total
+
+
+def evaluation_starts(episodes: int) -> np.ndarray:
+    """(episodes, 6) start errors and velocities of the held-out random-wind episodes."""
+    from agents.train_ppo import TEST_SEED
+    from tmav_gym.envs import TetheredHoverSB3VecEnv
+
+    vec = TetheredHoverSB3VecEnv(num_envs=episodes, tethered=False, action_mode="residual")
+    vec.seed(TEST_SEED)
+    vec.reset()
+    return np.hstack([vec.states[:, 0:3] - vec.targets, vec.states[:, 3:6]])
+
+
+def compare(starts, models, kp, kd) -> tuple[float, float]:
+    """Mean episode RMS (eq 26, start recovery only) of the paper's law and of the optimum on the
+    per-axis ``models`` [(ad, bd, lo, hi)] * 3."""
+    rms_pd, rms_opt = [], []
+    responses = [free_and_forced(ad, bd) for ad, bd, _, _ in models]
+    for e in starts:
+        j_pd = j_opt = 0.0
+        for axis, ((ad, bd, lo, hi), (F, B)) in enumerate(zip(models, responses)):
+            x0 = np.zeros(ad.shape[0])
+            x0[0], x0[1] = e[axis], e[3 + axis]
+            j_pd += pd_cost(ad, bd, x0, kp, kd, lo, hi)
+            j_opt += optimal_cost(F, B, x0, lo, hi)
+        rms_pd.append(math.sqrt(j_pd / (3 * EPISODE)))
+        rms_opt.append(math.sqrt(j_opt / (3 * EPISODE)))
+    return float(np.mean(rms_pd)), float(np.mean(rms_opt))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--episodes", type=int, default=100)
+    args = ap.parse_args(argv)
+
+    cfg = SimConfig()
+    m, g = cfg.vehicle.mass, cfg.vehicle.gravity
+    c = cfg.controller
+    kp, kd = c.gains()[:2]
+    phi = math.radians(c.phi_max_deg)
+    no_lag = axis_model(None)
+    lag = axis_model((cfg.attitude.bandwidth, cfg.attitude.damping_ratio))
+    # (1) a relaxation, so a true lower bound: every thrust vector the limits allow
+    # (f_min <= |T| <= f_max, tilt <= phi_max) lies in this box of accelerations, and no lag
+    a_h = c.f_max * math.sin(phi) / m
+    relaxed = [(*no_lag, -a_h, a_h)] * 2 + [(*no_lag, c.f_min * math.cos(phi) / m - g, c.f_max / m - g)]
+    # (2) an estimate closer to the vehicle: the attitude loop as a linear lag, the tilt limit at
+    # constant height, the thrust range vertically
+    a_h = g * math.tan(phi)
+    closer = [(*lag, -a_h, a_h)] * 2 + [(*no_lag, c.f_min / m - g, c.f_max / m - g)]
+
+    starts = evaluation_starts(args.episodes)
+    print(f"{args.episodes} held-out free-flight starts, start recovery only (no wind), mean episode RMS (eq 26):")
+    for name, models in (("lower bound (box relaxation, no lag)", relaxed), ("estimate (attitude lag, level tilt limit)", closer)):
+        pd_mean, opt_mean = compare(starts, models, kp, kd)
+        gain = 1.0 - opt_mean / pd_mean
+        print(f"  {name}: paper's law {pd_mean:.4f} m, best possible {opt_mean:.4f} m ({100 * gain:.1f} % lower); "
+              f"25 % lower is {100 * 0.25 / gain:.0f} % of the way to it")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
