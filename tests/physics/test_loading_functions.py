@@ -179,19 +179,3 @@ def _last_arg(cfg):
     from tmav_gym.scenarios import kernel_settings
 
     return kernel_settings(cfg)[2]
-
-
-def test_first_quadrant_angle_is_atan2_to_rounding():
-    """The drag's theta (Cephes' atan of s / c) agrees with math.atan2 within 2 ulp, exactly at the ends."""
-    from numba import njit
-
-    angle = njit(lambda s, c: T.first_quadrant_angle(s, c))
-    rng = np.random.default_rng(0)
-    s = np.abs(rng.standard_normal(20000)) * 10.0 ** rng.uniform(-8, 8, 20000)
-    c = np.abs(rng.standard_normal(20000)) * 10.0 ** rng.uniform(-8, 8, 20000)
-    for si, ci in zip(s, c):
-        ref = math.atan2(si, ci)
-        assert abs(angle(si, ci) - ref) <= 2.0 * np.spacing(ref), (si, ci)
-    assert angle(0.0, 0.0) == 0.0 and angle(0.0, 1.0) == 0.0
-    assert angle(1.0, 0.0) == math.pi / 2 and angle(1e-300, 0.0) == math.pi / 2
-    assert abs(angle(1.0, 1.0) - math.pi / 4) <= np.spacing(math.pi / 4)

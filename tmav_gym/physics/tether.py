@@ -48,36 +48,6 @@ def loading_tangential(theta):
     return 0.01 * (2.008 + t * (-0.3858 + t * (1.9159 + t * (-4.1615 + t * (3.5064 - 1.1873 * t)))))
 
 
-# Cephes' atan (S. L. Moshier): tan(3 pi / 8), the low bits of pi / 2 and the rational P(z) / Q(z)
-_T3P8 = 2.41421356237309504880
-_MOREBITS = 6.123233995736765886130e-17
-
-
-@njit(cache=True, fastmath=FASTMATH, inline="always")
-def first_quadrant_angle(s, c):
-    """atan2(s, c) for s, c >= 0, in [0, pi/2], within 2 ulp of libm's (Cephes' atan of s / c);
-    half the cost of ``math.atan2``, which the drag of every element needs every rates call."""
-    if c <= 0.0:
-        return 0.5 * math.pi if s > 0.0 else 0.0
-    x = s / c
-    y = 0.0
-    low = 0.0
-    if x > _T3P8:  # atan x = pi/2 - atan(1/x)
-        y = 0.5 * math.pi
-        low = _MOREBITS
-        x = -1.0 / x
-    elif x > 0.66:  # atan x = pi/4 + atan((x - 1) / (x + 1))
-        y = 0.25 * math.pi
-        low = 0.5 * _MOREBITS
-        x = (x - 1.0) / (x + 1.0)
-    z = x * x
-    p = (((-8.750608600031904122785e-1 * z - 1.615753718733365076637e1) * z - 7.500855792314704667340e1) * z
-         - 1.228866684490136173410e2) * z - 6.485021904942025371773e1
-    q = ((((z + 2.485846490142306297962e1) * z + 1.650270098316988542046e2) * z + 4.328810604912902668951e2) * z
-         + 4.853903996359136964868e2) * z + 1.945506571482613964425e2
-    return y + (x * (z * p / q) + x + low)
-
-
 @njit(cache=True, fastmath=FASTMATH)
 def element_geometry(nodes, node_vel):
     """Per element: unit axis t (n-1, 3), stretched length l_s (n-1,), elongation rate (n-1,)."""
@@ -140,7 +110,7 @@ def drag_on_element(u0, u1, u2, t0, t1, t2, k):
     n1 = u1 - ua * t1
     n2 = u2 - ua * t2
     un = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
-    theta = first_quadrant_angle(un, abs(ua))
+    theta = math.atan2(un, abs(ua))
     kn = 0.0
     if un > 1e-12:
         kn = k * speed2 * loading_normal(abs(ua) / speed, un / speed) / un
