@@ -117,7 +117,7 @@ def write_record(out: Path, record: dict) -> None:
     (out / "record.json").write_text(json.dumps(record, indent=2) + "\n")
 
 
-def plot_learning_curve(out: Path, evaluations: list[dict], baseline_rms: float | None) -> None:
+def plot_learning_curve(out: Path, name: str, evaluations: list[dict], baseline_rms: float | None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -130,7 +130,7 @@ def plot_learning_curve(out: Path, evaluations: list[dict], baseline_rms: float 
         ax.axhline(baseline_rms, color="k", ls="--", label="paper's controller")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("mean episode RMS error, eq 26 (m)")
-    ax.set_title(f"{out.name}: validation winds")
+    ax.set_title(f"{name}: validation winds")
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
@@ -252,7 +252,7 @@ def train(config_path: str, out: str | None = None, timesteps: int | None = None
         "validation": {"seed": VALIDATION_SEED, "episodes": run["eval_episodes"], "paper_rms_mean": baseline},
         "evaluations": evaluations,
     })
-    plot_learning_curve(out_dir, evaluations, baseline)
+    plot_learning_curve(out_dir, run["name"], evaluations, baseline)
     print(f"saved {out_dir} ({model.num_timesteps} steps, {wall:.0f} s; validation RMS {final['rms_mean']:.4f} m, "
           f"paper's controller {baseline:.4f} m)")
     return out_dir
