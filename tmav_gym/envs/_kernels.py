@@ -132,18 +132,6 @@ def prepare(action, state, target, c, e):
 
 
 @njit(cache=True)
-def prepare_checked(action, state, target, c, e):
-    """``prepare`` that first checks for NaN: returns (ok, clipped action, command)."""
-    a = np.empty(3)
-    cmd = np.empty(3)
-    for j in range(3):
-        if action[j] != action[j]:
-            return False, a, cmd
-    prepare_one(action, state, target, c, e, a, cmd)
-    return True, a, cmd
-
-
-@njit(cache=True)
 def prepare_batch(actions, states, targets, c, e):
     """``prepare`` for N envs (serial: ~0.1 us per env, less than a parallel region's start-up)."""
     n_env = actions.shape[0]
