@@ -10,13 +10,13 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from . import _kernels as K
-from ._settings import Settings, build_settings
-from .vector import HoverBatch, info_arrays
+from ._settings import build_settings
+from .vector import BatchAccessors, HoverBatch, info_arrays
 
 __all__ = ["TetheredHoverSB3VecEnv"]
 
 
-class TetheredHoverSB3VecEnv(VecEnv):
+class TetheredHoverSB3VecEnv(BatchAccessors, VecEnv):
     """``num_envs`` hover envs in one batch, with SB3's ``VecEnv`` API (``DummyVecEnv`` semantics).
 
     ``TetheredHoverSB3VecEnv(num_envs=8, **kwargs)`` with the single env's keywords, plus
@@ -52,23 +52,6 @@ class TetheredHoverSB3VecEnv(VecEnv):
         self._actions: np.ndarray | None = None
         self._t0 = time.time()
         self.last_info: dict[str, Any] = {}
-
-    # ---- accessors ---------------------------------------------------------------------------
-
-    @property
-    def settings(self) -> Settings:
-        return self._s
-
-    @property
-    def states(self) -> np.ndarray:
-        return self._batch.states
-
-    @property
-    def targets(self) -> np.ndarray:
-        return self._batch.targets
-
-    def baseline_actions(self) -> np.ndarray:
-        return self._batch.baseline_actions()
 
     # ---- VecEnv API ---------------------------------------------------------------------------
 

@@ -234,7 +234,36 @@ def info_arrays(s: Settings, rec: np.ndarray, nodes: np.ndarray, times: np.ndarr
     return info
 
 
-class TetheredHoverVectorEnv(VectorEnv):
+class BatchAccessors:
+    """What both batched env classes expose of their ``HoverBatch`` (``self._batch``) and
+    ``Settings`` (``self._s``)."""
+
+    _s: Settings
+    _batch: HoverBatch
+
+    @property
+    def settings(self) -> Settings:
+        return self._s
+
+    @property
+    def states(self) -> np.ndarray:
+        """True simulator states (N, m), float64 (the live array; do not modify)."""
+        return self._batch.states
+
+    @property
+    def targets(self) -> np.ndarray:
+        return self._batch.targets
+
+    @property
+    def obs_names(self) -> list[str]:
+        return list(self._s.obs_names)
+
+    def baseline_actions(self) -> np.ndarray:
+        """The paper's controller on every env's true state, as actions (float64 (N, 3))."""
+        return self._batch.baseline_actions()
+
+
+class TetheredHoverVectorEnv(BatchAccessors, VectorEnv):
     """``num_envs`` :class:`~tmav_gym.envs.TetheredHoverEnv` s in one batch (Gymnasium ``VectorEnv``).
 
     ``gymnasium.make_vec("TetheredHover-v0", num_envs=N, vectorization_mode="vector_entrypoint",
@@ -277,27 +306,6 @@ class TetheredHoverVectorEnv(VectorEnv):
         self._obs = np.zeros((self.num_envs, self._s.obs_dim), dtype=np.float32)
         self._has_reset = False
 
-    # ---- accessors -----------------------------------------------------------------------------
-
-    @property
-    def settings(self) -> Settings:
-        return self._s
-
-    @property
-    def states(self) -> np.ndarray:
-        """True simulator states (N, m), float64 (the live array; do not modify)."""
-        return self._batch.states
-
-    @property
-    def targets(self) -> np.ndarray:
-        return self._batch.targets
-
-    @property
-    def obs_names(self) -> list[str]:
-        return list(self._s.obs_names)
-
-    def baseline_actions(self) -> np.ndarray:
-        return self._batch.baseline_actions()
 
     def thrust_to_action(self, thrust_vectors) -> np.ndarray:
         t = np.asarray(thrust_vectors, dtype=np.float64).reshape(-1, 3)
