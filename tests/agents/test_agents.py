@@ -87,3 +87,25 @@ def test_train_config_rejects_unknown_keys(tmp_path):
     cfg.write_text("[ppo]\nlearning_rat = 1e-3\n")
     with pytest.raises(ValueError, match="ppo.learning_rat"):
         load_train_config(cfg)
+
+
+def test_critic_warmup_trains_only_the_value_function(tmp_path):
+    from stable_baselines3 import PPO
+
+    cfg = tmp_path / "train_warmup.toml"
+    cfg.write_text(
+        "[env]\ntethered = false\naction_mode = \"residual\"\n"
+        "[ppo]\nnum_envs = 8\nn_steps = 64\nbatch_size = 256\nn_epochs = 2\ncritic_warmup_steps = 1_000_000\n"
+        "normalize_advantage = false\n"
+        "[run]\neval_every = 100_000\neval_episodes = 2\ncheckpoint_every = 512\n"
+    )
+    out = train(str(cfg), out=str(tmp_path / "run"), timesteps=2048, progress_bar=False)
+    ckpts = sorted((out / "checkpoints").glob("ppo_*_steps.zip"), key=lambda p: int(p.stem.split("_")[1]))
+    first, last = (PPO.load(c, device="cpu").policy.state_dict() for c in (ckpts[0], ckpts[-1]))
+    actor = [k for k in first if k == "log_std" or k.startswith(("action_net", "mlp_extractor.policy_net"))]
+    critic = [k for k in first if k.startswith(("value_net", "mlp_extractor.value_net"))]
+    assert actor and critic
+    for k in actor:
+        assert np.array_equal(first[k].numpy(), last[k].numpy()), k
+    assert any(not np.array_equal(first[k].numpy(), last[k].numpy()) for k in critic)
+    assert json.loads((out / "record.json").read_text())["ppo"]["normalize_advantage"] is False
