@@ -12,12 +12,19 @@ wind amplitude. This script takes the first ``--episodes`` starts of the held-ou
 * the best open-loop acceleration history for that start (a box-constrained least-squares problem,
   ``scipy.optimize.lsq_linear``: minimise the integral of e^2 over 4 s),
 
-on the same linear model: each horizontal axis a double integrator driven through the attitude
-loop (a second-order lag, w_a = 20 rad/s, zeta_a = 0.9, from ``config.AttitudeParams``) with its
-acceleration limited to g tan(phi_max); the vertical axis a double integrator limited by f_min and
-f_max. The optimum knows the start exactly, ignores the coupling of the two horizontal axes
-through the tilt limit and the rotor limits, so no real policy can do better than it: it bounds
-from below what learning could reach. Wind is left out (it adds a few mm in free flight).
+on two linear models of each axis:
+
+1. a relaxation, hence a true lower bound: a double integrator whose acceleration may take any
+   value in the box that contains every thrust vector the limits allow (|a_xy| <= f_max
+   sin(phi_max) / m per horizontal axis, a_z between f_min cos(phi_max) / m - g and f_max / m - g),
+   with no attitude lag;
+2. a closer estimate: each horizontal axis driven through the attitude loop (a second-order lag,
+   w_a and zeta_a from ``config.AttitudeParams``) with its acceleration limited to g tan(phi_max)
+   (the tilt limit at constant height); the vertical axis limited by f_min and f_max.
+
+The optimum knows the start exactly and ignores the coupling of the axes through the tilt limit
+and the rotor limits; in model 1 no real policy can do better than it. Wind is left out (it adds
+a few mm in free flight).
 """
 
 from __future__ import annotations

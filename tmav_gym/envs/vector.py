@@ -306,7 +306,6 @@ class TetheredHoverVectorEnv(BatchAccessors, VectorEnv):
         self._obs = np.zeros((self.num_envs, self._s.obs_dim), dtype=np.float32)
         self._has_reset = False
 
-
     def thrust_to_action(self, thrust_vectors) -> np.ndarray:
         t = np.asarray(thrust_vectors, dtype=np.float64).reshape(-1, 3)
         return np.stack([K.direct_action(row, self._s.c) for row in t])
