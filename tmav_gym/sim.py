@@ -12,12 +12,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .control.attitude import _attitude_wrench4
+from .control.attitude import _attitude_wrench4, geometric_wrench4, ideal_attitude_into
 from .control.saturated import _saturate3, _saturated_thrust_vector3
 from .physics.statics import ground_coil, static_tether
 from .physics.integrate import _step_fixed_inplace, _step_substepped_inplace, _workspace, tether_state
+from .physics.lanes import LANE_FASTMATH, lane_workspace, project_lanes, ros2_lanes
 from .physics.params import (
     FASTMATH,
+    P_ATT_IDEAL,
     P_TETHER_LENGTH,
     P_TETHER_ON,
     S_NODES,
@@ -31,7 +33,7 @@ from .physics.vehicle import _rotation9
 
 INTEGRATOR_FIXED = 0
 INTEGRATOR_ACCURATE = 1
-BATCH_CHUNK = 8  # environments per parallel iteration of advance_batch
+BLOCK_LANES = 32  # at most this many simulations per block (one parallel iteration) of a batch
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
@@ -166,26 +168,81 @@ def initial_state(
     return y
 
 
-# ---- batched --------------------------------------------------------------------------------
+# ---- batched: blocks of simulations as lanes (``physics.lanes``) ------------------------------
 
 
-@njit(cache=True, fastmath=FASTMATH, parallel=True)
-def advance_batch(states, thrust_cmds, times, h, n_substeps, p, c, winds, gusts, n, integrator, accurate_substeps):
-    """``advance`` for a batch: states (N, m), commands (N, 3), times (N,), winds (N, N_WIND),
-    gusts (N, k, 3). Parallel over chunks of BATCH_CHUNK environments, each chunk with one workspace;
-    returns new states (N, m)."""
-    n_env = states.shape[0]
+@njit(cache=True)
+def n_blocks(n_env, n_threads):
+    """How many blocks a batch of n_env simulations is cut into: blocks of at most BLOCK_LANES, and at
+    least one per thread (``numba.get_num_threads()``) while that leaves each a few lanes. The split
+    changes no result (lanes are independent; a test checks it), only the speed."""
+    by_size = (n_env + BLOCK_LANES - 1) // BLOCK_LANES
+    by_threads = min(n_threads, max(n_env // 4, 1))
+    return max(by_size, by_threads)
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+def _attitude_wrench_lanes(Y, CMD, p, wrench):
+    """``_attitude_wrench4`` for every lane of a block (the ideal mode sets each lane's attitude)."""
+    nl = Y.shape[1]
+    if p[P_ATT_IDEAL] != 0.0:
+        for l in range(nl):
+            wrench[0, l] = ideal_attitude_into(Y[:, l], CMD[0, l], CMD[1, l], CMD[2, l], p)
+            wrench[1, l] = wrench[2, l] = wrench[3, l] = 0.0
+        return
+    for l in range(nl):
+        w0, w1, w2, w3 = geometric_wrench4(Y[S_QUAT, l], Y[S_QUAT + 1, l], Y[S_QUAT + 2, l], Y[S_QUAT + 3, l],
+                                           Y[S_OMEGA, l], Y[S_OMEGA + 1, l], Y[S_OMEGA + 2, l], CMD[0, l], CMD[1, l],
+                                           CMD[2, l], p)
+        wrench[0, l], wrench[1, l], wrench[2, l], wrench[3, l] = w0, w1, w2, w3
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+def advance_block(states, thrust_cmds, times, lo, hi, h, n_substeps, p, c, winds, gusts, n, integrator,
+                  accurate_substeps, out):
+    """``advance`` for simulations lo..hi-1 of a batch as one block of lanes: rows of ``states`` (N, m),
+    ``thrust_cmds`` (N, 3), ``times`` (N,), ``winds``, ``gusts`` in; the new states into rows of ``out``."""
+    w = hi - lo
     m = states.shape[1]
+    ws = lane_workspace(n, m, w)
+    wrench = ws[16]
+    Y = np.empty((m, w))
+    CMD = np.empty((3, w))
+    t_step = np.empty(w)
+    t_sub = np.empty(w)
+    for l in range(w):
+        i = lo + l
+        for j in range(m):
+            Y[j, l] = states[i, j]
+        CMD[0, l], CMD[1, l], CMD[2, l] = _saturate3(thrust_cmds[i, 0], thrust_cmds[i, 1], thrust_cmds[i, 2], c)
+    for k in range(n_substeps):
+        for l in range(w):
+            t_step[l] = times[lo + l] + k * h
+        _attitude_wrench_lanes(Y, CMD, p, wrench)
+        if integrator == INTEGRATOR_ACCURATE:
+            hs = h / accurate_substeps
+            for j in range(accurate_substeps):
+                for l in range(w):
+                    t_sub[l] = t_step[l] + j * hs
+                ros2_lanes(Y, wrench, t_sub, hs, p, winds, gusts, lo, n, ws)
+                project_lanes(Y, n, p)
+        else:
+            ros2_lanes(Y, wrench, t_step, h, p, winds, gusts, lo, n, ws)
+            project_lanes(Y, n, p)
+    for l in range(w):
+        for j in range(m):
+            out[lo + l, j] = Y[j, l]
+
+
+@njit(cache=True, parallel=True)
+def advance_batch(states, thrust_cmds, times, h, n_substeps, p, c, winds, gusts, n, integrator, accurate_substeps,
+                  n_threads):
+    """``advance`` for a batch: states (N, m), commands (N, 3), times (N,), winds (N, N_WIND),
+    gusts (N, k, 3); blocks of lanes (``advance_block``, ``n_blocks``) in parallel. Returns new states (N, m)."""
+    n_env = states.shape[0]
     out = np.empty_like(states)
-    # chunks of a few environments, each with one workspace reused over them
-    n_chunks = (n_env + BATCH_CHUNK - 1) // BATCH_CHUNK
-    for ci in prange(n_chunks):
-        ws = _workspace(n, m)
-        cmd = np.empty(3)
-        for i in range(ci * n_env // n_chunks, (ci + 1) * n_env // n_chunks):
-            y = out[i]
-            for j in range(m):
-                y[j] = states[i, j]
-            _advance_inplace(y, thrust_cmds[i], times[i], h, n_substeps, p, c, winds[i], gusts[i], n, integrator,
-                             accurate_substeps, ws, cmd)
+    nb = n_blocks(n_env, n_threads)
+    for bi in prange(nb):
+        advance_block(states, thrust_cmds, times, bi * n_env // nb, (bi + 1) * n_env // nb, h, n_substeps, p, c,
+                      winds, gusts, n, integrator, accurate_substeps, out)
     return out

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import pytest
 
@@ -114,7 +115,8 @@ def run_batch(cfg: SimConfig, seed: int, n_runs: int, duration: float = DURATION
     for k in range(n_ctrl):
         times = np.full(n_runs, k * CTRL_EVERY * h)
         cmds = random_commands(cfg, rng, n_runs)
-        states = sim.advance_batch(states, cmds, times, h, CTRL_EVERY, p, c, winds, gusts, n, code, last)
+        states = sim.advance_batch(states, cmds, times, h, CTRL_EVERY, p, c, winds, gusts, n, code, last,
+                                   numba.get_num_threads())
         finite = np.all(np.isfinite(states), axis=1)
         bad_step[(~finite) & (bad_step < 0)] = k
         states[~finite] = np.nan_to_num(states[~finite])  # keep going for the others

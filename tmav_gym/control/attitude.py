@@ -69,16 +69,12 @@ def desired_attitude(thrust_vector, yaw):
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
-def _attitude_wrench4(state, thrust_vector, p):
-    """``attitude_wrench`` as a 4-tuple (f, tau_1, tau_2, tau_3), without allocating in the usual mode."""
-    t0, t1, t2 = thrust_vector[0], thrust_vector[1], thrust_vector[2]
+def geometric_wrench4(q0, q1, q2, q3, w0, w1, w2, t0, t1, t2, p):
+    """The geometric loop on scalars: attitude q, body rate omega, thrust-vector command t (N, world)
+    -> the allocated wrench (f, tau_1, tau_2, tau_3)."""
     f_cmd = math.sqrt(t0 ** 2 + t1 ** 2 + t2 ** 2)
-    if p[P_ATT_IDEAL] != 0.0:
-        state[S_QUAT:S_QUAT + 4] = quaternion_from_matrix(desired_attitude(thrust_vector, p[P_YAW_CMD]))
-        state[S_OMEGA:S_OMEGA + 3] = 0.0
-        return f_cmd, 0.0, 0.0, 0.0
     Rd = _desired_attitude9(t0, t1, t2, p[P_YAW_CMD])
-    R = _rotation9(state[S_QUAT], state[S_QUAT + 1], state[S_QUAT + 2], state[S_QUAT + 3])
+    R = _rotation9(q0, q1, q2, q3)
     # E = R_d^T R - R^T R_d is skew; e_R = vee(E) / 2
     E02 = E10 = E21 = 0.0
     for k in range(3):
@@ -86,12 +82,32 @@ def _attitude_wrench4(state, thrust_vector, p):
         E02 += Rd[3 * k] * R[3 * k + 2] - R[3 * k] * Rd[3 * k + 2]
         E10 += Rd[3 * k + 1] * R[3 * k] - R[3 * k + 1] * Rd[3 * k]
     e_r0, e_r1, e_r2 = 0.5 * E21, 0.5 * E02, 0.5 * E10
-    w0, w1, w2 = state[S_OMEGA], state[S_OMEGA + 1], state[S_OMEGA + 2]
     h0, h1, h2 = p[P_I1] * w0, p[P_I2] * w1, p[P_I3] * w2
     tau0 = -p[P_ATT_KR1] * e_r0 - p[P_ATT_KW1] * w0 + (w1 * h2 - w2 * h1)
     tau1 = -p[P_ATT_KR1 + 1] * e_r1 - p[P_ATT_KW1 + 1] * w1 + (w2 * h0 - w0 * h2)
     tau2 = -p[P_ATT_KR1 + 2] * e_r2 - p[P_ATT_KW1 + 2] * w2 + (w0 * h1 - w1 * h0)
     return _allocated_wrench4(f_cmd, tau0, tau1, tau2, p)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def ideal_attitude_into(state, t0, t1, t2, p):
+    """The ideal mode: set the state's attitude to R_d of the command and its body rate to zero;
+    returns the commanded thrust (N)."""
+    tv = np.empty(3)
+    tv[0], tv[1], tv[2] = t0, t1, t2
+    state[S_QUAT:S_QUAT + 4] = quaternion_from_matrix(desired_attitude(tv, p[P_YAW_CMD]))
+    state[S_OMEGA:S_OMEGA + 3] = 0.0
+    return math.sqrt(t0 ** 2 + t1 ** 2 + t2 ** 2)
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _attitude_wrench4(state, thrust_vector, p):
+    """``attitude_wrench`` as a 4-tuple (f, tau_1, tau_2, tau_3), without allocating in the usual mode."""
+    t0, t1, t2 = thrust_vector[0], thrust_vector[1], thrust_vector[2]
+    if p[P_ATT_IDEAL] != 0.0:
+        return ideal_attitude_into(state, t0, t1, t2, p), 0.0, 0.0, 0.0
+    return geometric_wrench4(state[S_QUAT], state[S_QUAT + 1], state[S_QUAT + 2], state[S_QUAT + 3],
+                             state[S_OMEGA], state[S_OMEGA + 1], state[S_OMEGA + 2], t0, t1, t2, p)
 
 
 @njit(cache=True, fastmath=FASTMATH)

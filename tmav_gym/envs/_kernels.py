@@ -343,66 +343,65 @@ def baseline_actions_from_obs(obs, targets, c, e, att_matrix):
 
 
 @njit(cache=True)
-def step_one(action, state, t, t1, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps, target, e,
-             prev_action, noise, noise_std, obs_high, armed, remaining, ws, scratch, y, new_out, a_out, cmd_out, obs_out,
-             rec_out, nodes_out):
-    """One control step of one env: ``prepare_one``, the physics (``sim.advance``, on the scratch state
-    ``y``, with its ``_workspace`` ``ws`` and a (3,) ``scratch``) from time t, then ``observe_one`` at
-    time t1; the new state into ``new_out`` (``state`` again if the result is not finite)."""
-    prepare_one(action, state, target, c, e, a_out, cmd_out)
-    for j in range(state.shape[0]):
-        y[j] = state[j]
-    sim._advance_inplace(y, cmd_out, t, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps, ws,
-                         scratch)
-    observe_one(y, state, t1, p, c, wind, gusts, n, target, a_out, prev_action, cmd_out, noise, noise_std,
-                obs_high, e, armed, remaining, obs_out, rec_out, nodes_out)
-    src = state if rec_out[R_NONFINITE] != 0.0 else y
-    for j in range(state.shape[0]):
-        new_out[j] = src[j]
+def step_block(lo, hi, actions, states, times, times1, h, n_substeps, p, c, winds, gusts, n, integrator,
+               accurate_substeps, targets, e, prev_actions, noise, noise_row, noise_std, obs_high, armed, remaining,
+               new, a, cmd, obs, rec, nodes):
+    """One control step of envs lo..hi-1: ``prepare_one`` per env, the physics of all of them as one
+    block of lanes (``sim.advance_block``), then ``observe_one`` per env. Arrays as in
+    ``observe_batch``; results into rows of ``new`` (the previous state again where the result is
+    not finite), ``a`` (clipped actions), ``cmd``, ``obs``, ``rec``, ``nodes``."""
+    for i in range(lo, hi):
+        prepare_one(actions[i], states[i], targets[i], c, e, a[i], cmd[i])
+    sim.advance_block(states, cmd, times, lo, hi, h, n_substeps, p, c, winds, gusts, n, integrator, accurate_substeps,
+                      new)
+    for i in range(lo, hi):
+        observe_one(new[i], states[i], times1[i], p, c, winds[i], gusts[i], n, targets[i], a[i], prev_actions[i],
+                    cmd[i], noise[i, noise_row[i]], noise_std, obs_high, e, armed[i], remaining[i], obs[i], rec[i],
+                    nodes[i])
+        if rec[i, R_NONFINITE] != 0.0:
+            new[i] = states[i]
 
 
 @njit(cache=True)
 def step(action, state, t, t1, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps, target, e,
          prev_action, noise, noise_std, obs_high, armed, remaining):
-    """``step_one`` for the single env: (ok, new state, clipped action, command, obs, record, nodes);
-    ok is False (and nothing is computed) when the action contains NaN."""
+    """``step_block`` for the single env (a block of one lane: the same compiled code as env i of a
+    batch): (ok, new state, clipped action, command, obs, record, nodes); ok is False (and nothing is
+    computed) when the action contains NaN."""
     m = state.shape[0]
-    new = np.empty(m)
-    a = np.empty(3)
-    cmd = np.empty(3)
-    obs = np.empty(obs_high.shape[0], dtype=np.float32)
-    rec = np.empty(N_REC)
-    nodes = np.empty((n, 3))
+    d = obs_high.shape[0]
+    new = np.empty((1, m))
+    a = np.empty((1, 3))
+    cmd = np.empty((1, 3))
+    obs = np.empty((1, d), dtype=np.float32)
+    rec = np.empty((1, N_REC))
+    nodes = np.empty((1, n, 3))
     for j in range(3):
         if action[j] != action[j]:
-            return False, new, a, cmd, obs, rec, nodes
-    step_one(action, state, t, t1, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps, target, e,
-             prev_action, noise, noise_std, obs_high, armed, remaining, sim._workspace(n, m), np.empty(3), np.empty(m),
-             new, a, cmd, obs, rec, nodes)
-    return True, new, a, cmd, obs, rec, nodes
+            return False, new[0], a[0], cmd[0], obs[0], rec[0], nodes[0]
+    step_block(0, 1, action.reshape(1, 3), state.reshape(1, m), np.full(1, t), np.full(1, t1), h, n_substeps, p, c,
+               wind.reshape(1, wind.shape[0]), gusts.reshape(1, gusts.shape[0], 3), n, integrator, accurate_substeps,
+               target.reshape(1, 3), e, prev_action.reshape(1, 3), noise.reshape(1, 1, d), np.zeros(1, dtype=np.int64),
+               noise_std, obs_high, np.full(1, armed), np.full(1, remaining), new, a, cmd, obs, rec, nodes)
+    return True, new[0], a[0], cmd[0], obs[0], rec[0], nodes[0]
 
 
 @njit(cache=True, parallel=True)
 def step_batch(actions, states, times, times1, h, n_substeps, p, c, winds, gusts, n, integrator, accurate_substeps,
-               targets, e, prev_actions, noise, noise_row, noise_std, obs_high, armed, remaining):
-    """``step_one`` for N envs, parallel over chunks of ``sim.BATCH_CHUNK`` envs (one workspace and
-    one scratch state per chunk). Arrays as in ``observe_batch``; returns (new states, clipped
-    actions, commands, obs, records, nodes)."""
+               targets, e, prev_actions, noise, noise_row, noise_std, obs_high, armed, remaining, n_threads):
+    """``step_block`` for N envs, the blocks of ``sim.n_blocks`` in parallel (one parallel region per
+    step, so the observation runs on all cores too). Arrays as in ``observe_batch``; returns (new
+    states, clipped actions, commands, obs, records, nodes)."""
     n_env = states.shape[0]
-    m = states.shape[1]
     new = np.empty_like(states)
     a = np.empty((n_env, 3))
     cmd = np.empty((n_env, 3))
     obs = np.empty((n_env, obs_high.shape[0]), dtype=np.float32)
     rec = np.empty((n_env, N_REC))
     nodes = np.empty((n_env, n, 3))
-    n_chunks = (n_env + sim.BATCH_CHUNK - 1) // sim.BATCH_CHUNK
-    for ci in prange(n_chunks):
-        ws = sim._workspace(n, m)
-        scratch = np.empty(3)
-        y = np.empty(m)
-        for i in range(ci * n_env // n_chunks, (ci + 1) * n_env // n_chunks):
-            step_one(actions[i], states[i], times[i], times1[i], h, n_substeps, p, c, winds[i], gusts[i], n,
-                     integrator, accurate_substeps, targets[i], e, prev_actions[i], noise[i, noise_row[i]], noise_std,
-                     obs_high, armed[i], remaining[i], ws, scratch, y, new[i], a[i], cmd[i], obs[i], rec[i], nodes[i])
+    nb = sim.n_blocks(n_env, n_threads)
+    for bi in prange(nb):
+        step_block(bi * n_env // nb, (bi + 1) * n_env // nb, actions, states, times, times1, h, n_substeps, p, c, winds,
+                   gusts, n, integrator, accurate_substeps, targets, e, prev_actions, noise, noise_row, noise_std,
+                   obs_high, armed, remaining, new, a, cmd, obs, rec, nodes)
     return new, a, cmd, obs, rec, nodes

@@ -120,10 +120,12 @@ def env_speed(num_envs: int = 1024, steps: int | None = None, seconds: float | N
     cmds = np.tile(cmd, (num_envs, 1))
     times = np.zeros(num_envs)
     vreps = max(3, min(n2, 50))
+    sim.advance_batch(b.states, cmds, times, s.h, s.n_substeps, s.p, s.c, b.winds, b.gusts, s.n, s.integrator,
+                      s.accurate_substeps, numba.get_num_threads())  # compile
     t0 = time.perf_counter()
     for _ in range(vreps):
         sim.advance_batch(b.states, cmds, times, s.h, s.n_substeps, s.p, s.c, b.winds, b.gusts, s.n, s.integrator,
-                          s.accurate_substeps)
+                          s.accurate_substeps, numba.get_num_threads())
     vk = (time.perf_counter() - t0) / vreps
     out["vec_kernel_ms"] = 1e3 * vk
     out["vec_overhead_ms"] = out["vec_step_ms"] - out["vec_kernel_ms"]

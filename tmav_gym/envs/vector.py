@@ -21,6 +21,7 @@ from __future__ import annotations
 from typing import Any, Sequence
 
 import gymnasium as gym
+import numba
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
@@ -149,7 +150,7 @@ class HoverBatch:
             new, a_clip, cmd, obs, rec, nodes = K.step_batch(
                 a, prev, times, times1, s.h, s.n_substeps, s.p, s.c, self.winds, self.gusts, s.n, s.integrator,
                 s.accurate_substeps, self.targets, s.e, self.prev_actions, self.noise, rows, s.noise_std, s.obs_high,
-                self.armed, remaining)
+                self.armed, remaining, numba.get_num_threads())
         except _PHYSICS_ERRORS:
             new, a_clip, obs, rec, nodes = self._step_guarded(a, prev, times, times1, rows, remaining)
         self.states = new  # rows that were not finite were rolled back
@@ -170,7 +171,7 @@ class HoverBatch:
         a_clip, cmd = K.prepare_batch(a, prev, self.targets, s.c, s.e)
         try:
             new = sim.advance_batch(prev, cmd, times, s.h, s.n_substeps, s.p, s.c, self.winds, self.gusts, s.n,
-                                    s.integrator, s.accurate_substeps)
+                                    s.integrator, s.accurate_substeps, numba.get_num_threads())
         except _PHYSICS_ERRORS:
             new = self._advance_each(prev, cmd, times)
         args = (prev, times1, s.p, s.c, self.winds, self.gusts, s.n, self.targets, a_clip, self.prev_actions, cmd,

@@ -93,6 +93,57 @@ def tether_tension(length, rate, p):
     return out
 
 
+# Cephes atan (S. Moshier): a rational approximation on [0, 0.66] after one range reduction, about
+# 2 ulp. It is here because the batched step runs the drag over lanes of environments: numba can
+# vectorise a libm call only through Intel SVML, which llvmlite's wheels do not carry, and one
+# scalar atan2 per element would stop the whole element loop from being vectorised.
+_ATAN_P = (-8.750608600031904122785e-1, -1.615753718733365076637e1, -7.500855792314704667340e1,
+           -1.228866684490136173410e2, -6.485021904942025371773e1)
+_ATAN_Q = (2.485846490142306297962e1, 1.650270098316988542046e2, 4.328810604912902668951e2,
+           4.853903996359136964868e2, 1.945506571482613964425e2)
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def atan2_nonneg(y, x):
+    """atan2(y, x) for y, x >= 0 (rad, in [0, pi/2]; 0 at the origin), branch-free so that it vectorises."""
+    small = min(x, y)
+    big = max(x, y)
+    r = small / big if big > 0.0 else 0.0  # in [0, 1]
+    reduce = r > 0.66
+    u = (r - 1.0) / (r + 1.0) if reduce else r  # atan(r) = pi/4 + atan(u)
+    z = u * u
+    num = (((_ATAN_P[0] * z + _ATAN_P[1]) * z + _ATAN_P[2]) * z + _ATAN_P[3]) * z + _ATAN_P[4]
+    den = ((((z + _ATAN_Q[0]) * z + _ATAN_Q[1]) * z + _ATAN_Q[2]) * z + _ATAN_Q[3]) * z + _ATAN_Q[4]
+    a = u + u * (z * num / den)
+    if reduce:
+        a += 0.25 * math.pi
+    return 0.5 * math.pi - a if y > x else a
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def drag_geometry(u0, u1, u2, t0, t1, t2):
+    """The quantities of eqs 11-13 before the angle: (|u|^2, u.t, u's normal part n (3), |n|)."""
+    speed2 = u0 * u0 + u1 * u1 + u2 * u2
+    ua = u0 * t0 + u1 * t1 + u2 * t2
+    n0 = u0 - ua * t0
+    n1 = u1 - ua * t1
+    n2 = u2 - ua * t2
+    return speed2, ua, n0, n1, n2, math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def drag_from_geometry(speed2, ua, n0, n1, n2, un, theta, t0, t1, t2, k):
+    """Eqs 11-13 from ``drag_geometry`` and theta = atan2(|n|, |u.t|): the drag (N, world) as a 3-tuple."""
+    if speed2 < 1e-24:
+        return 0.0, 0.0, 0.0
+    speed = math.sqrt(speed2)
+    kn = 0.0
+    if un > 1e-12:
+        kn = k * speed2 * loading_normal(abs(ua) / speed, un / speed) / un
+    kt = k * speed2 * loading_tangential(theta) * (1.0 if ua >= 0.0 else -1.0)
+    return kn * n0 + kt * t0, kn * n1 + kt * t1, kn * n2 + kt * t2
+
+
 @njit(cache=True, fastmath=FASTMATH, inline="always")
 def drag_on_element(u0, u1, u2, t0, t1, t2, k):
     """Eqs 11-13 for one element: drag (N, world) from the air velocity u relative to its midpoint.
@@ -101,21 +152,9 @@ def drag_on_element(u0, u1, u2, t0, t1, t2, k):
     theta = angle between the axis and u, in [0, pi/2]. Normal part k f_p(theta) |u|^2 along u's
     component normal to the axis; tangential part k f_q(theta) |u|^2 along the axis, signed like u's.
     """
-    speed2 = u0 * u0 + u1 * u1 + u2 * u2
-    if speed2 < 1e-24:
-        return 0.0, 0.0, 0.0
-    speed = math.sqrt(speed2)
-    ua = u0 * t0 + u1 * t1 + u2 * t2
-    n0 = u0 - ua * t0
-    n1 = u1 - ua * t1
-    n2 = u2 - ua * t2
-    un = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
-    theta = math.atan2(un, abs(ua))
-    kn = 0.0
-    if un > 1e-12:
-        kn = k * speed2 * loading_normal(abs(ua) / speed, un / speed) / un
-    kt = k * speed2 * loading_tangential(theta) * (1.0 if ua >= 0.0 else -1.0)
-    return kn * n0 + kt * t0, kn * n1 + kt * t1, kn * n2 + kt * t2
+    speed2, ua, n0, n1, n2, un = drag_geometry(u0, u1, u2, t0, t1, t2)
+    theta = atan2_nonneg(un, abs(ua))
+    return drag_from_geometry(speed2, ua, n0, n1, n2, un, theta, t0, t1, t2, k)
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -165,30 +204,37 @@ def node_mass(n_nodes, p):
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
-def _element_jacobian_into(e, active, l, t0, t1, t2, w0, w1, w2, lr, tension, l_u, ea, d, kx, kv):
-    """Blocks kx[e], kv[e] of ``axial_jacobian`` for one element of length l, unit axis t, relative
-    end velocity w = v_b - v_a, elongation rate lr and axial force ``tension``; zero when inactive."""
+def element_jacobian9(active, l, t0, t1, t2, w0, w1, w2, lr, tension, l_u, ea, d):
+    """Blocks (Kx, Kv) of ``axial_jacobian`` for one element as row-major 9-tuples: length l, unit
+    axis t, relative end velocity w = v_b - v_a, elongation rate lr, axial force ``tension``; zero
+    when inactive."""
     if not active or l <= MIN_LENGTH:
-        for i in range(3):
-            for j in range(3):
-                kx[e, i, j] = 0.0
-                kv[e, i, j] = 0.0
-        return
+        z = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        return z, z
     # (I - t t^T) v_rel / l: how the elongation rate turns with the axis
     g0 = (w0 - lr * t0) / l
     g1 = (w1 - lr * t1) / l
     g2 = (w2 - lr * t2) / l
-    grad0 = ea / l_u * t0 + d * g0
-    grad1 = ea / l_u * t1 + d * g1
-    grad2 = ea / l_u * t2 + d * g2
-    t = (t0, t1, t2)
-    gr = (grad0, grad1, grad2)
+    s = ea / l_u
+    r0, r1, r2 = s * t0 + d * g0, s * t1 + d * g1, s * t2 + d * g2
     geo = tension / l
+    kx = (-t0 * r0 - geo * (1.0 - t0 * t0), -t0 * r1 + geo * t0 * t1, -t0 * r2 + geo * t0 * t2,
+          -t1 * r0 + geo * t1 * t0, -t1 * r1 - geo * (1.0 - t1 * t1), -t1 * r2 + geo * t1 * t2,
+          -t2 * r0 + geo * t2 * t0, -t2 * r1 + geo * t2 * t1, -t2 * r2 - geo * (1.0 - t2 * t2))
+    kv = (-d * t0 * t0, -d * t0 * t1, -d * t0 * t2,
+          -d * t1 * t0, -d * t1 * t1, -d * t1 * t2,
+          -d * t2 * t0, -d * t2 * t1, -d * t2 * t2)
+    return kx, kv
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _element_jacobian_into(e, active, l, t0, t1, t2, w0, w1, w2, lr, tension, l_u, ea, d, kx, kv):
+    """``element_jacobian9`` into kx[e], kv[e] ((ne, 3, 3) stacks)."""
+    bx, bv = element_jacobian9(active, l, t0, t1, t2, w0, w1, w2, lr, tension, l_u, ea, d)
     for i in range(3):
         for j in range(3):
-            proj = (1.0 if i == j else 0.0) - t[i] * t[j]
-            kx[e, i, j] = -t[i] * gr[j] - geo * proj
-            kv[e, i, j] = -d * t[i] * t[j]
+            kx[e, i, j] = bx[3 * i + j]
+            kv[e, i, j] = bv[3 * i + j]
 
 
 @njit(cache=True, fastmath=FASTMATH)

@@ -1,0 +1,422 @@
+"""The ROS2 step of ``integrate.py`` for a block of simulations at once, stored as lanes.
+
+A block holds W simulations side by side: the state ``Y`` is (m, W), ``Y[j, l]`` is entry j of the
+state vector of simulation l (the layout of ``params``). Every loop of the step runs over the lanes
+innermost and calls the same per-element and per-block arithmetic as the one-state kernels (the
+inline helpers of ``tether``, ``vehicle``, ``wind`` and ``integrate``), so the compiler turns it
+into SIMD code across simulations; a one-state step is a scalar chain of dependent divisions and
+square roots that leaves most of the core idle. Lanes never interact: simulation l of a block gets
+the same result whatever the other lanes hold.
+
+The method, the active set of implicit elements and its re-factorisation are exactly those of
+``integrate._ros2_into`` (see its module docstring); a block repeats the stage solve while any lane
+grew its set, which leaves the other lanes' results unchanged (same matrix, same right-hand side).
+"""
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .integrate import GAMMA, _block_pos, _block_vel, _inv9, _mm9
+from .params import (
+    P_DAMPING,
+    P_EA,
+    P_GRAVITY,
+    P_GROUND_ON,
+    P_LINEAR_DENSITY,
+    P_MASS,
+    P_RHO,
+    P_TENSION_ONLY,
+    P_TETHER_CD,
+    P_TETHER_DIAM,
+    P_TETHER_LENGTH,
+    P_TETHER_ON,
+    S_NODES,
+    S_OMEGA,
+    S_POS,
+    S_QUAT,
+    S_VEL,
+)
+from .tether import (
+    MIN_LENGTH,
+    atan2_nonneg,
+    axial_force,
+    drag_from_geometry,
+    drag_geometry,
+    element_jacobian9,
+    node_mass,
+)
+from .vehicle import _angular_acceleration3, _frame_drag3, _quaternion_rate4
+from .wind import _wind_velocity3
+
+# rows of the per-lane scratch ``tmp``
+# IEEE arithmetic (no fast-math) in the lanes: with fast-math the compiler reassociates and fuses
+# the vectorised loop and its scalar remainder differently (last-bit differences), and a simulation
+# must get the same bits whichever lane of whichever block it sits in (the single env is a block of
+# one, and the split into blocks follows the thread count).
+LANE_FASTMATH = {"nsz", "arcp"}
+
+_T_AIR = 0  # 3, air velocity (m/s)
+_T_FORCE = 3  # 3, thrust + frame drag + weight on the vehicle (N)
+N_TMP = 6
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH)
+def lane_workspace(n, m, w):
+    """Scratch arrays of one block step: n nodes, state length m, w lanes.
+
+    The per-element stacks have one extra element, always zero, after the last: the loops then
+    read "element e + 1" and "block b - 1" without a branch (which would stop vectorisation)."""
+    ne = max(n - 1, 1)
+    return (
+        np.empty((m, w)),  # f0
+        np.empty((m, w)),  # y1
+        np.empty((m, w)),  # k1
+        np.empty((m, w)),  # k2
+        np.empty((ne, 3, w)),  # axis
+        np.empty((ne, w)),  # length
+        np.empty((ne, w)),  # rate
+        np.empty((ne, w)),  # tension
+        np.empty((ne, w)),  # geo_tension
+        np.empty((ne, w), dtype=np.bool_),  # active
+        np.zeros((ne + 1, 9, w)),  # kx
+        np.zeros((ne + 1, 9, w)),  # kv
+        np.zeros((ne + 1, 9, w)),  # off
+        np.zeros((ne + 1, 9, w)),  # pivots_inv
+        np.zeros((ne + 1, 9, w)),  # mult
+        np.empty((N_TMP, w)),  # tmp
+        np.empty((4, w)),  # wrench
+        np.zeros((ne + 1, 6, w)),  # element end forces: on its near node (3), on its far node (3)
+    )
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, axis, length, rate, tension, tmp, end_force):
+    """``integrate.rates_into`` for every lane: F(Y) into DY under the held wrenches (4, W), lane l at
+    time T[l] + dt in the wind ``winds[lo + l]``, ``gusts[lo + l]``; ``end_force`` a (ne + 1, 6, W)
+    scratch whose last element is zero."""
+    nl = Y.shape[1]
+    m_v = p[P_MASS]
+    g = p[P_GRAVITY]
+    for l in range(nl):  # libm sin: a scalar loop of its own
+        a0, a1, a2 = _wind_velocity3(T[l] + dt, winds[lo + l], gusts[lo + l])
+        tmp[_T_AIR, l], tmp[_T_AIR + 1, l], tmp[_T_AIR + 2, l] = a0, a1, a2
+    for l in range(nl):
+        q0, q1, q2, q3 = Y[S_QUAT, l], Y[S_QUAT + 1, l], Y[S_QUAT + 2, l], Y[S_QUAT + 3, l]
+        # body Z axis in S_R: the thrust direction
+        v0 = 2.0 * (q1 * q3 + q0 * q2)
+        v1 = 2.0 * (q2 * q3 - q0 * q1)
+        v2 = 1.0 - 2.0 * (q1 * q1 + q2 * q2)
+        dv0, dv1, dv2 = _frame_drag3(Y[S_VEL, l], Y[S_VEL + 1, l], Y[S_VEL + 2, l], tmp[_T_AIR, l],
+                                     tmp[_T_AIR + 1, l], tmp[_T_AIR + 2, l], p)
+        f = wrench[0, l]
+        tmp[_T_FORCE, l] = f * v0 + dv0
+        tmp[_T_FORCE + 1, l] = f * v1 + dv1
+        tmp[_T_FORCE + 2, l] = f * v2 + dv2 - m_v * g
+        DY[S_VEL, l] = 0.0  # the tether's force on the vehicle, set below when tethered
+        DY[S_VEL + 1, l] = 0.0
+        DY[S_VEL + 2, l] = 0.0
+    nf = n - 2
+    iv = S_NODES + 3 * nf
+    if p[P_TETHER_ON] == 0.0:
+        for j in range(S_NODES, Y.shape[0]):  # nodes (if any) stay where they are
+            for l in range(nl):
+                DY[j, l] = 0.0
+    else:
+        ne = n - 1
+        l_u = p[P_TETHER_LENGTH] / ne
+        ea, d = p[P_EA], p[P_DAMPING]
+        tension_only = p[P_TENSION_ONLY] != 0.0
+        kd = 0.5 * p[P_RHO] * p[P_TETHER_CD] * p[P_TETHER_DIAM] * l_u
+        half_weight = 0.5 * p[P_LINEAR_DENSITY] * l_u * g
+        for e in range(ne):
+            ib, jb = _block_pos(e, nf), _block_vel(e, nf)  # far node b
+            near = e >= 1  # node a is free (else the anchor, at rest at O)
+            ia, ja = (_block_pos(e - 1, nf), _block_vel(e - 1, nf)) if near else (ib, jb)
+            for l in range(nl):
+                ax, ay, az = Y[ia, l], Y[ia + 1, l], Y[ia + 2, l]
+                avx, avy, avz = Y[ja, l], Y[ja + 1, l], Y[ja + 2, l]
+                if not near:
+                    ax = ay = az = avx = avy = avz = 0.0
+                bvx, bvy, bvz = Y[jb, l], Y[jb + 1, l], Y[jb + 2, l]
+                d0, d1, d2 = Y[ib, l] - ax, Y[ib + 1, l] - ay, Y[ib + 2, l] - az
+                ls = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                inv = 1.0 / ls if ls > MIN_LENGTH else 0.0
+                t0, t1, t2 = d0 * inv, d1 * inv, d2 * inv
+                lr = t0 * (bvx - avx) + t1 * (bvy - avy) + t2 * (bvz - avz)
+                axis[e, 0, l], axis[e, 1, l], axis[e, 2, l] = t0, t1, t2
+                length[e, l] = ls
+                rate[e, l] = lr
+                T_e = axial_force(ls, lr, l_u, ea, d, tension_only)
+                tension[e, l] = T_e
+                speed2, ua, n0, n1, n2, un = drag_geometry(
+                    tmp[_T_AIR, l] - 0.5 * (avx + bvx), tmp[_T_AIR + 1, l] - 0.5 * (avy + bvy),
+                    tmp[_T_AIR + 2, l] - 0.5 * (avz + bvz), t0, t1, t2)
+                D0, D1, D2 = drag_from_geometry(speed2, ua, n0, n1, n2, un, atan2_nonneg(un, abs(ua)), t0, t1, t2,
+                                                kd)
+                # eq 16: +T t on node a, -T t on node b, half of drag and weight to each end
+                end_force[e, 0, l] = T_e * t0 + 0.5 * D0
+                end_force[e, 1, l] = T_e * t1 + 0.5 * D1
+                end_force[e, 2, l] = T_e * t2 + 0.5 * D2 - half_weight
+                end_force[e, 3, l] = -T_e * t0 + 0.5 * D0
+                end_force[e, 4, l] = -T_e * t1 + 0.5 * D1
+                end_force[e, 5, l] = -T_e * t2 + 0.5 * D2 - half_weight
+        # block b (node b + 1; the last is the vehicle, eq 17) is element b's far end and element
+        # b + 1's near end (the zero element after the last for the vehicle)
+        for b in range(ne):
+            jb = _block_vel(b, nf)
+            for k in range(3):
+                for l in range(nl):
+                    DY[jb + k, l] = end_force[b, 3 + k, l] + end_force[b + 1, k, l]
+        mi = node_mass(n, p)
+        for j in range(3 * nf):
+            for l in range(nl):
+                DY[S_NODES + j, l] = Y[iv + j, l]
+                DY[iv + j, l] /= mi
+    for l in range(nl):
+        for k in range(3):
+            DY[S_POS + k, l] = Y[S_VEL + k, l]
+            DY[S_VEL + k, l] = (tmp[_T_FORCE + k, l] + DY[S_VEL + k, l]) / m_v
+        w0, w1, w2 = Y[S_OMEGA, l], Y[S_OMEGA + 1, l], Y[S_OMEGA + 2, l]
+        dq0, dq1, dq2, dq3 = _quaternion_rate4(Y[S_QUAT, l], Y[S_QUAT + 1, l], Y[S_QUAT + 2, l], Y[S_QUAT + 3, l],
+                                               w0, w1, w2)
+        DY[S_QUAT, l], DY[S_QUAT + 1, l], DY[S_QUAT + 2, l], DY[S_QUAT + 3, l] = dq0, dq1, dq2, dq3
+        dw0, dw1, dw2 = _angular_acceleration3(w0, w1, w2, wrench[1, l], wrench[2, l], wrench[3, l], p)
+        DY[S_OMEGA, l], DY[S_OMEGA + 1, l], DY[S_OMEGA + 2, l] = dw0, dw1, dw2
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+def _mark_stretched_lanes(Y, D, h, ahead, n, p, active):
+    """``integrate._mark_stretched`` for every lane; returns how many (element, lane) it newly set."""
+    ne = n - 1
+    nf = n - 2
+    nl = Y.shape[1]
+    tension_only = p[P_TENSION_ONLY] != 0.0
+    l_u2 = (p[P_TETHER_LENGTH] / ne) ** 2
+    grown = 0
+    for e in range(ne):
+        ib = _block_pos(e, nf)
+        near = e >= 1
+        ia = _block_pos(e - 1, nf) if near else ib
+        for l in range(nl):
+            x0, y0, z0 = Y[ia, l], Y[ia + 1, l], Y[ia + 2, l]
+            px0, py0, pz0 = x0 + h * D[ia, l], y0 + h * D[ia + 1, l], z0 + h * D[ia + 2, l]
+            if not near:
+                x0 = y0 = z0 = px0 = py0 = pz0 = 0.0
+            x1, y1, z1 = Y[ib, l], Y[ib + 1, l], Y[ib + 2, l]
+            stretched = (x1 - x0) ** 2 + (y1 - y0) ** 2 + (z1 - z0) ** 2 > l_u2
+            px1, py1, pz1 = x1 + h * D[ib, l], y1 + h * D[ib + 1, l], z1 + h * D[ib + 2, l]
+            stretched_ahead = (px1 - px0) ** 2 + (py1 - py0) ** 2 + (pz1 - pz0) ** 2 > l_u2
+            was = active[e, l]
+            newly = (stretched | (ahead & stretched_ahead) | (not tension_only)) & (not was)
+            active[e, l] = was | newly
+            grown += 1 if newly else 0
+    return grown
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv):
+    """``integrate._axial_jacobian_state`` for every lane, into (ne, 9, W) blocks kx, kv."""
+    ne = n - 1
+    nf = n - 2
+    nl = Y.shape[1]
+    l_u = p[P_TETHER_LENGTH] / ne
+    ea, d = p[P_EA], p[P_DAMPING]
+    for e in range(ne):
+        jb = _block_vel(e, nf)
+        near = e >= 1
+        ja = _block_vel(e - 1, nf) if near else jb
+        for l in range(nl):
+            ax, ay, az = Y[ja, l], Y[ja + 1, l], Y[ja + 2, l]
+            if not near:
+                ax = ay = az = 0.0
+            bx, bv = element_jacobian9(active[e, l], length[e, l], axis[e, 0, l], axis[e, 1, l], axis[e, 2, l],
+                                       Y[jb, l] - ax, Y[jb + 1, l] - ay, Y[jb + 2, l] - az, rate[e, l],
+                                       tension[e, l], l_u, ea, d)
+            for k in range(9):
+                kx[e, k, l] = bx[k]
+                kv[e, k, l] = bv[k]
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+def _load9(a, b, l):
+    """Block b of lane l of a (nb, 9, W) stack as a row-major 9-tuple."""
+    return (a[b, 0, l], a[b, 1, l], a[b, 2, l], a[b, 3, l], a[b, 4, l], a[b, 5, l], a[b, 6, l], a[b, 7, l],
+            a[b, 8, l])
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+def _store9_lane(out, b, l, v):
+    for k in range(9):
+        out[b, k, l] = v[k]
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+def _stiffness9(kx, kv, e, l, gh, gh2):
+    """Element e's block -gh Kv - gh^2 Kx (lane l), as in ``integrate._stiffness_block``."""
+    x = _load9(kx, e, l)
+    v = _load9(kv, e, l)
+    return (-gh * v[0] - gh2 * x[0], -gh * v[1] - gh2 * x[1], -gh * v[2] - gh2 * x[2],
+            -gh * v[3] - gh2 * x[3], -gh * v[4] - gh2 * x[4], -gh * v[5] - gh2 * x[5],
+            -gh * v[6] - gh2 * x[6], -gh * v[7] - gh2 * x[7], -gh * v[8] - gh2 * x[8])
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+def _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, off, pivots_inv, mult):
+    """``integrate._factorise_into`` for every lane (block Thomas, blocks b = 0..nb-1, the last the
+    vehicle of mass m_vehicle, the others of mass m_node)."""
+    nl = kx.shape[2]
+    gh2 = gh * gh
+    zero9 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    for b in range(nb):
+        mb = m_vehicle if b == nb - 1 else m_node
+        first = b == 0
+        bp = b - 1 if b >= 1 else 0
+        for l in range(nl):
+            blk = _stiffness9(kx, kv, b, l, gh, gh2)
+            nxt = _stiffness9(kx, kv, b + 1, l, gh, gh2)  # zero after the last element
+            d = (mb + blk[0] + nxt[0], blk[1] + nxt[1], blk[2] + nxt[2],
+                 blk[3] + nxt[3], mb + blk[4] + nxt[4], blk[5] + nxt[5],
+                 blk[6] + nxt[6], blk[7] + nxt[7], mb + blk[8] + nxt[8])
+            o = (-blk[0], -blk[1], -blk[2], -blk[3], -blk[4], -blk[5], -blk[6], -blk[7], -blk[8])
+            mu = _mm9(o, _load9(pivots_inv, bp, l))
+            t = _mm9(mu, o)
+            if first:  # no block above: no elimination
+                mu = zero9
+                t = zero9
+            _store9_lane(off, b, l, o)
+            _store9_lane(mult, b, l, mu)
+            piv = _inv9(d[0] - t[0], d[1] - t[1], d[2] - t[2], d[3] - t[3], d[4] - t[4], d[5] - t[5],
+                        d[6] - t[6], d[7] - t[7], d[8] - t[8])
+            _store9_lane(pivots_inv, b, l, piv)
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+def _kx_coupling_lane(kx, e, gh, R, nf, l):
+    """``integrate._kx_coupling`` for lane l: gh Kx_e (rx_e - rx_{e-1}) (e may be the zero element)."""
+    ip = _block_pos(e, nf)
+    near = e >= 1
+    iq = _block_pos(e - 1, nf) if near else ip
+    q0, q1, q2 = R[iq, l], R[iq + 1, l], R[iq + 2, l]
+    if not near:  # the anchor
+        q0 = q1 = q2 = 0.0
+    d0 = R[ip, l] - q0
+    d1 = R[ip + 1, l] - q1
+    d2 = R[ip + 2, l] - q2
+    return (gh * (kx[e, 0, l] * d0 + kx[e, 1, l] * d1 + kx[e, 2, l] * d2),
+            gh * (kx[e, 3, l] * d0 + kx[e, 4, l] * d1 + kx[e, 5, l] * d2),
+            gh * (kx[e, 6, l] * d0 + kx[e, 7, l] * d1 + kx[e, 8, l] * d2))
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+def _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, R, K, n):
+    """``integrate._solve_stage_flat`` for every lane: translational blocks of R in, of K out (K may be R)."""
+    nl = R.shape[1]
+    nb = n - 1
+    nf = n - 2
+    for b in range(nb):
+        iv = _block_vel(b, nf)
+        first = b == 0
+        ivp = iv if first else _block_vel(b - 1, nf)
+        mb = m_vehicle if b == nb - 1 else m_node
+        for l in range(nl):
+            c = _kx_coupling_lane(kx, b, gh, R, nf, l)
+            c2 = _kx_coupling_lane(kx, b + 1, gh, R, nf, l)  # zero after the last element
+            p0, p1, p2 = K[ivp, l], K[ivp + 1, l], K[ivp + 2, l]  # block b - 1, eliminated already
+            if first:
+                p0 = p1 = p2 = 0.0
+            v0 = mb * R[iv, l] + c[0] - c2[0]
+            v1 = mb * R[iv + 1, l] + c[1] - c2[1]
+            v2 = mb * R[iv + 2, l] + c[2] - c2[2]
+            v0 -= mult[b, 0, l] * p0 + mult[b, 1, l] * p1 + mult[b, 2, l] * p2
+            v1 -= mult[b, 3, l] * p0 + mult[b, 4, l] * p1 + mult[b, 5, l] * p2
+            v2 -= mult[b, 6, l] * p0 + mult[b, 7, l] * p1 + mult[b, 8, l] * p2
+            K[iv, l], K[iv + 1, l], K[iv + 2, l] = v0, v1, v2
+    for b in range(nb - 1, -1, -1):
+        iv = _block_vel(b, nf)
+        ip = _block_pos(b, nf)
+        last = b == nb - 1
+        ivn = iv if last else _block_vel(b + 1, nf)
+        for l in range(nl):
+            x0, x1, x2 = K[ivn, l], K[ivn + 1, l], K[ivn + 2, l]  # block b + 1, solved already
+            if last:
+                x0 = x1 = x2 = 0.0
+            a0 = K[iv, l] - (off[b + 1, 0, l] * x0 + off[b + 1, 1, l] * x1 + off[b + 1, 2, l] * x2)
+            a1 = K[iv + 1, l] - (off[b + 1, 3, l] * x0 + off[b + 1, 4, l] * x1 + off[b + 1, 5, l] * x2)
+            a2 = K[iv + 2, l] - (off[b + 1, 6, l] * x0 + off[b + 1, 7, l] * x1 + off[b + 1, 8, l] * x2)
+            y0 = pivots_inv[b, 0, l] * a0 + pivots_inv[b, 1, l] * a1 + pivots_inv[b, 2, l] * a2
+            y1 = pivots_inv[b, 3, l] * a0 + pivots_inv[b, 4, l] * a1 + pivots_inv[b, 5, l] * a2
+            y2 = pivots_inv[b, 6, l] * a0 + pivots_inv[b, 7, l] * a1 + pivots_inv[b, 8, l] * a2
+            K[iv, l], K[iv + 1, l], K[iv + 2, l] = y0, y1, y2
+            K[ip, l] = R[ip, l] + gh * y0
+            K[ip + 1, l] = R[ip + 1, l] + gh * y1
+            K[ip + 2, l] = R[ip + 2, l] + gh * y2
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
+    """``integrate._ros2_into`` for every lane, in place: lane l steps from time T[l] by h."""
+    f0, y1, k1, k2, axis, length, rate, tension, geo_tension, active, kx, kv, off, pivots_inv, mult, tmp, _, end_force = ws
+    m = Y.shape[0]
+    nl = Y.shape[1]
+    rates_lanes(Y, wrench, T, 0.0, p, winds, gusts, lo, n, f0, axis, length, rate, tension, tmp, end_force)
+    if p[P_TETHER_ON] == 0.0:  # nothing stiff: Heun's rule
+        for j in range(m):
+            for l in range(nl):
+                y1[j, l] = Y[j, l] + h * f0[j, l]
+        rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, axis, length, rate, tension, tmp, end_force)
+        for j in range(m):
+            for l in range(nl):
+                Y[j, l] = Y[j, l] + 0.5 * h * (f0[j, l] + k2[j, l])
+        return
+    ne = n - 1
+    m_node = node_mass(n, p)
+    m_vehicle = p[P_MASS]
+    gh = GAMMA * h
+    for e in range(ne):
+        for l in range(nl):
+            active[e, l] = False
+            geo_tension[e, l] = max(tension[e, l], 0.0)
+    _mark_stretched_lanes(Y, f0, h, True, n, p, active)
+    _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv)
+    _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, off, pivots_inv, mult)
+    for j in range(m):
+        for l in range(nl):
+            k1[j, l] = f0[j, l]
+    for _ in range(3):
+        _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, f0, k1, n)
+        for j in range(m):
+            for l in range(nl):
+                y1[j, l] = Y[j, l] + h * k1[j, l]
+        if _mark_stretched_lanes(y1, y1, 0.0, False, n, p, active) == 0:
+            break
+        _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv)
+        _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, off, pivots_inv, mult)
+    rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, axis, length, rate, tension, tmp, end_force)
+    for j in range(m):
+        for l in range(nl):
+            k2[j, l] -= 2.0 * k1[j, l]
+    _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, k2, k2, n)
+    for j in range(m):
+        for l in range(nl):
+            Y[j, l] = Y[j, l] + h * (1.5 * k1[j, l] + 0.5 * k2[j, l])
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+def project_lanes(Y, n, p):
+    """``integrate.project`` for every lane: unit quaternions and (with the ground on) nothing below z = 0."""
+    nl = Y.shape[1]
+    for l in range(nl):
+        qn = math.sqrt(Y[S_QUAT, l] ** 2 + Y[S_QUAT + 1, l] ** 2 + Y[S_QUAT + 2, l] ** 2 + Y[S_QUAT + 3, l] ** 2)
+        for k in range(4):
+            Y[S_QUAT + k, l] /= qn
+    if p[P_GROUND_ON] != 0.0:
+        nf = n - 2
+        for b in range(nf + 1):
+            iz = _block_pos(b, nf) + 2
+            ivz = _block_vel(b, nf) + 2
+            for l in range(nl):
+                if Y[iz, l] < 0.0:
+                    Y[iz, l] = 0.0
+                    Y[ivz, l] = max(Y[ivz, l], 0.0)
