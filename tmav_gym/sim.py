@@ -8,18 +8,24 @@ over that physics step, and the integrator advances the state.
 
 from __future__ import annotations
 
+import math
 
 import numpy as np
 from numba import njit, prange
 
-from .control.attitude import _attitude_wrench4, geometric_wrench4, ideal_attitude_into
+from .control.attitude import _attitude_wrench4, _desired_attitude9, geometric_wrench4, ideal_attitude_into
 from .control.saturated import _saturate3, _saturated_thrust_vector3
-from .physics.statics import ground_coil, static_tether
-from .physics.integrate import _step_fixed_inplace, _step_substepped_inplace, _workspace, tether_state
+from .physics.integrate import (
+    _step_fixed_inplace,
+    _step_substepped_inplace,
+    _workspace,
+    tether_state,
+)
 from .physics.lanes import LANE_FASTMATH, lane_workspace, project_lanes, ros2_lanes
 from .physics.params import (
     FASTMATH,
     P_ATT_IDEAL,
+    P_YAW_CMD,
     P_TETHER_LENGTH,
     P_TETHER_ON,
     S_NODES,
@@ -29,6 +35,7 @@ from .physics.params import (
     S_VEL,
     state_size,
 )
+from .physics.statics import ground_coil, static_tether
 from .physics.vehicle import _rotation9
 
 INTEGRATOR_FIXED = 0
@@ -182,7 +189,19 @@ def n_blocks(n_env, n_threads):
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
-def _attitude_wrench_lanes(Y, CMD, p, wrench):
+def _command_attitude_lanes(CMD, p, ATT):
+    """Per lane, what the attitude loop needs of a held command, once per control step: its thrust
+    (N, row 0) and desired attitude R_d (rows 1-9, row-major)."""
+    for l in range(CMD.shape[1]):
+        t0, t1, t2 = CMD[0, l], CMD[1, l], CMD[2, l]
+        ATT[0, l] = math.sqrt(t0 ** 2 + t1 ** 2 + t2 ** 2)
+        rd = _desired_attitude9(t0, t1, t2, p[P_YAW_CMD])
+        for k in range(9):
+            ATT[1 + k, l] = rd[k]
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+def _attitude_wrench_lanes(Y, CMD, ATT, p, wrench):
     """``_attitude_wrench4`` for every lane of a block (the ideal mode sets each lane's attitude)."""
     nl = Y.shape[1]
     if p[P_ATT_IDEAL] != 0.0:
@@ -191,9 +210,9 @@ def _attitude_wrench_lanes(Y, CMD, p, wrench):
             wrench[1, l] = wrench[2, l] = wrench[3, l] = 0.0
         return
     for l in range(nl):
+        rd = (ATT[1, l], ATT[2, l], ATT[3, l], ATT[4, l], ATT[5, l], ATT[6, l], ATT[7, l], ATT[8, l], ATT[9, l])
         w0, w1, w2, w3 = geometric_wrench4(Y[S_QUAT, l], Y[S_QUAT + 1, l], Y[S_QUAT + 2, l], Y[S_QUAT + 3, l],
-                                           Y[S_OMEGA, l], Y[S_OMEGA + 1, l], Y[S_OMEGA + 2, l], CMD[0, l], CMD[1, l],
-                                           CMD[2, l], p)
+                                           Y[S_OMEGA, l], Y[S_OMEGA + 1, l], Y[S_OMEGA + 2, l], ATT[0, l], rd, p)
         wrench[0, l], wrench[1, l], wrench[2, l], wrench[3, l] = w0, w1, w2, w3
 
 
@@ -208,6 +227,7 @@ def advance_block(states, thrust_cmds, times, lo, hi, h, n_substeps, p, c, winds
     wrench = ws[16]
     Y = np.empty((m, w))
     CMD = np.empty((3, w))
+    ATT = np.empty((10, w))
     t_step = np.empty(w)
     t_sub = np.empty(w)
     for l in range(w):
@@ -215,10 +235,11 @@ def advance_block(states, thrust_cmds, times, lo, hi, h, n_substeps, p, c, winds
         for j in range(m):
             Y[j, l] = states[i, j]
         CMD[0, l], CMD[1, l], CMD[2, l] = _saturate3(thrust_cmds[i, 0], thrust_cmds[i, 1], thrust_cmds[i, 2], c)
+    _command_attitude_lanes(CMD, p, ATT)
     for k in range(n_substeps):
         for l in range(w):
             t_step[l] = times[lo + l] + k * h
-        _attitude_wrench_lanes(Y, CMD, p, wrench)
+        _attitude_wrench_lanes(Y, CMD, ATT, p, wrench)
         if integrator == INTEGRATOR_ACCURATE:
             hs = h / accurate_substeps
             for j in range(accurate_substeps):

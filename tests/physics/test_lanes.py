@@ -7,14 +7,13 @@ import math
 
 import numpy as np
 import pytest
+from test_robustness import random_commands, random_runs
 
 from tmav_gym import sim
 from tmav_gym.config import SimConfig
 from tmav_gym.physics import params as P
 from tmav_gym.physics.tether import atan2_nonneg
 from tmav_gym.scenarios import kernel_settings
-
-from test_robustness import random_commands, random_runs
 
 N = 24
 

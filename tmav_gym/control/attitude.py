@@ -69,11 +69,10 @@ def desired_attitude(thrust_vector, yaw):
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
-def geometric_wrench4(q0, q1, q2, q3, w0, w1, w2, t0, t1, t2, p):
-    """The geometric loop on scalars: attitude q, body rate omega, thrust-vector command t (N, world)
-    -> the allocated wrench (f, tau_1, tau_2, tau_3)."""
-    f_cmd = math.sqrt(t0 ** 2 + t1 ** 2 + t2 ** 2)
-    Rd = _desired_attitude9(t0, t1, t2, p[P_YAW_CMD])
+def geometric_wrench4(q0, q1, q2, q3, w0, w1, w2, f_cmd, Rd, p):
+    """The geometric loop on scalars: attitude q, body rate omega, the command's thrust f_cmd (N) and
+    desired attitude ``Rd`` (a 9-tuple from ``_desired_attitude9``) -> the allocated wrench
+    (f, tau_1, tau_2, tau_3)."""
     R = _rotation9(q0, q1, q2, q3)
     # E = R_d^T R - R^T R_d is skew; e_R = vee(E) / 2
     E02 = E10 = E21 = 0.0
@@ -107,7 +106,8 @@ def _attitude_wrench4(state, thrust_vector, p):
     if p[P_ATT_IDEAL] != 0.0:
         return ideal_attitude_into(state, t0, t1, t2, p), 0.0, 0.0, 0.0
     return geometric_wrench4(state[S_QUAT], state[S_QUAT + 1], state[S_QUAT + 2], state[S_QUAT + 3],
-                             state[S_OMEGA], state[S_OMEGA + 1], state[S_OMEGA + 2], t0, t1, t2, p)
+                             state[S_OMEGA], state[S_OMEGA + 1], state[S_OMEGA + 2],
+                             math.sqrt(t0 ** 2 + t1 ** 2 + t2 ** 2), _desired_attitude9(t0, t1, t2, p[P_YAW_CMD]), p)
 
 
 @njit(cache=True, fastmath=FASTMATH)

@@ -50,12 +50,13 @@ from .tether import (
 from .vehicle import _angular_acceleration3, _frame_drag3, _quaternion_rate4
 from .wind import _wind_velocity3
 
+# Fast-math in the lanes without reassociation and without contraction into FMAs: with those two
+# the compiler arranges the vectorised loop and its scalar remainder differently (last-bit
+# differences, seen in tests), and a simulation must get the same bits whichever lane of whichever
+# block it sits in (the single env is a block of one; the split into blocks follows the thread count).
+LANE_FASTMATH = {"nsz", "arcp", "afn"}
+
 # rows of the per-lane scratch ``tmp``
-# IEEE arithmetic (no fast-math) in the lanes: with fast-math the compiler reassociates and fuses
-# the vectorised loop and its scalar remainder differently (last-bit differences), and a simulation
-# must get the same bits whichever lane of whichever block it sits in (the single env is a block of
-# one, and the split into blocks follows the thread count).
-LANE_FASTMATH = {"nsz", "arcp"}
 
 _T_AIR = 0  # 3, air velocity (m/s)
 _T_FORCE = 3  # 3, thrust + frame drag + weight on the vehicle (N)
