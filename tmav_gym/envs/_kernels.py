@@ -1,12 +1,12 @@
 """Compiled per-step kernels shared by the single and the batched hover env.
 
-Every function here is a pure function of arrays. The batched versions run the single-env
-functions in a loop over the envs, so environment ``i`` of a batch computes exactly what a single
-env computes. A step is ``step_one`` (prepare -> ``sim`` physics -> observe, one compiled function
-per env): the single env calls it through ``step``, the batch through ``step_batch``, one parallel
-region per step (so the observation, ~2 us per env, runs on all cores too). Both call the same
-compiled ``step_one``, which keeps env ``i`` of a batch bit for bit equal to the single env (code
-fused differently gets different fast-math code generation, and with it different last bits).
+Every function here is a pure function of arrays. A step is ``step_block``: ``prepare_one`` per env,
+the physics of a block of envs as lanes of one ``sim.advance_block`` call (``physics.lanes``), then
+``observe_one`` per env. The batch runs its blocks in one parallel region per step (``step_batch``,
+so the observation runs on all cores too); the single env is a block of one (``step``). A lane's
+result does not depend on the block it sits in (``physics.lanes`` keeps the compiler from mixing
+lanes' arithmetic; a test checks it), so env ``i`` of a batch is the single env bit for bit, and
+the number of threads changes no result.
 """
 
 from __future__ import annotations

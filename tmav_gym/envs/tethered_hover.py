@@ -307,8 +307,8 @@ class TetheredHoverEnv(gym.Env):
         k1 = k + 1
         noise = ep.noise[k1] if s.noise_on and k1 < ep.noise.shape[0] else ep.noise[0]
         remaining = s.n_steps - k1 if k1 < s.n_steps else 0
-        # one compiled call, ``K.step_one`` per env exactly as ``K.step_batch`` runs it (the same
-        # compiled code, so env i of a batch is this env bit for bit)
+        # one compiled call: a block of one env through ``K.step_block``, exactly as ``K.step_batch``
+        # runs each block (so env i of a batch is this env bit for bit)
         try:
             ok, new, a_clip, cmd, obs, rec, nodes = K.step(
                 a, self._state, k * s.ctrl_dt, k1 * s.ctrl_dt, s.h, s.n_substeps, s.p, s.c, ep.wind, ep.gusts, s.n,

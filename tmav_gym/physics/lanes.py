@@ -235,9 +235,8 @@ def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv):
             bx, bv = element_jacobian9(active[e, l], length[e, l], axis[e, 0, l], axis[e, 1, l], axis[e, 2, l],
                                        Y[jb, l] - ax, Y[jb + 1, l] - ay, Y[jb + 2, l] - az, rate[e, l],
                                        tension[e, l], l_u, ea, d)
-            for k in range(9):
-                kx[e, k, l] = bx[k]
-                kv[e, k, l] = bv[k]
+            _store9_lane(kx, e, l, bx)
+            _store9_lane(kv, e, l, bv)
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
@@ -249,8 +248,10 @@ def _load9(a, b, l):
 
 @njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
 def _store9_lane(out, b, l, v):
-    for k in range(9):
-        out[b, k, l] = v[k]
+    """out[b, :, l] = the 9-tuple v (written out: a tuple indexed by a loop variable is slow in numba)."""
+    out[b, 0, l], out[b, 1, l], out[b, 2, l] = v[0], v[1], v[2]
+    out[b, 3, l], out[b, 4, l], out[b, 5, l] = v[3], v[4], v[5]
+    out[b, 6, l], out[b, 7, l], out[b, 8, l] = v[6], v[7], v[8]
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, inline="always")

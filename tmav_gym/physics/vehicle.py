@@ -153,9 +153,9 @@ def frame_drag(velocity, wind, p):
 
 _R2 = math.sqrt(0.5)
 # cos / sin of rotor i's angle 45 i degrees from X_B, and its spin direction
-ROTOR_COS = (1.0, _R2, 0.0, -_R2, -1.0, -_R2, 0.0, _R2)
-ROTOR_SIN = (0.0, _R2, 1.0, _R2, 0.0, -_R2, -1.0, -_R2)
-ROTOR_SPIN = (1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0)
+ROTOR_COS = np.array((1.0, _R2, 0.0, -_R2, -1.0, -_R2, 0.0, _R2))
+ROTOR_SIN = np.array((0.0, _R2, 1.0, _R2, 0.0, -_R2, -1.0, -_R2))
+ROTOR_SPIN = np.array((1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0))
 
 
 @njit(cache=True, fastmath=FASTMATH)
