@@ -9,8 +9,8 @@ square roots that leaves most of the core idle. Lanes never interact: simulation
 the same result whatever the other lanes hold.
 
 The method, the active set of implicit elements and its re-factorisation are exactly those of
-``integrate._ros2_into`` (see its module docstring); a block repeats the stage solve while any lane
-grew its set, which leaves the other lanes' results unchanged (same matrix, same right-hand side).
+``integrate._ros2_into`` (see its module docstring); a block repeats the stage solve only in the lanes
+that grew their set (the mask ``todo``), as each lane would alone.
 """
 
 import math
@@ -89,6 +89,7 @@ def lane_workspace(n, m, w):
         np.empty((N_TMP, w)),  # tmp
         np.empty((4, w)),  # wrench
         np.zeros((ne + 1, 6, w)),  # element end forces: on its near node (3), on its far node (3)
+        np.empty(w, dtype=np.bool_),  # todo: the lanes a stage solve is (re)done for
     )
 
 
@@ -188,19 +189,22 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, axis, length, rate
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
-def _mark_stretched_lanes(Y, D, h, ahead, n, p, active):
-    """``integrate._mark_stretched`` for every lane; returns how many (element, lane) it newly set."""
+def _mark_stretched_lanes(Y, D, h, ahead, n, p, active, todo):
+    """``integrate._mark_stretched`` for the lanes l with ``todo[l]``; then ``todo[l]`` says whether
+    lane l newly set any element. Returns how many lanes did."""
     ne = n - 1
     nf = n - 2
     nl = Y.shape[1]
     tension_only = p[P_TENSION_ONLY] != 0.0
     l_u2 = (p[P_TETHER_LENGTH] / ne) ** 2
-    grown = 0
+    grew = np.zeros(nl, dtype=np.bool_)
     for e in range(ne):
         ib = _block_pos(e, nf)
         near = e >= 1
         ia = _block_pos(e - 1, nf) if near else ib
         for l in range(nl):
+            if not todo[l]:
+                continue
             x0, y0, z0 = Y[ia, l], Y[ia + 1, l], Y[ia + 2, l]
             px0, py0, pz0 = x0 + h * D[ia, l], y0 + h * D[ia + 1, l], z0 + h * D[ia + 2, l]
             if not near:
@@ -212,13 +216,17 @@ def _mark_stretched_lanes(Y, D, h, ahead, n, p, active):
             was = active[e, l]
             newly = (stretched | (ahead & stretched_ahead) | (not tension_only)) & (not was)
             active[e, l] = was | newly
-            grown += 1 if newly else 0
+            grew[l] |= newly
+    grown = 0
+    for l in range(nl):
+        todo[l] = grew[l]
+        grown += 1 if grew[l] else 0
     return grown
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
-def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv):
-    """``integrate._axial_jacobian_state`` for every lane, into (ne, 9, W) blocks kx, kv."""
+def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, todo):
+    """``integrate._axial_jacobian_state`` for the lanes in ``todo``, into (ne + 1, 9, W) blocks kx, kv."""
     ne = n - 1
     nf = n - 2
     nl = Y.shape[1]
@@ -229,6 +237,8 @@ def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv):
         near = e >= 1
         ja = _block_vel(e - 1, nf) if near else jb
         for l in range(nl):
+            if not todo[l]:
+                continue
             ax, ay, az = Y[ja, l], Y[ja + 1, l], Y[ja + 2, l]
             if not near:
                 ax = ay = az = 0.0
@@ -265,9 +275,9 @@ def _stiffness9(kx, kv, e, l, gh, gh2):
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
-def _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, off, pivots_inv, mult):
-    """``integrate._factorise_into`` for every lane (block Thomas, blocks b = 0..nb-1, the last the
-    vehicle of mass m_vehicle, the others of mass m_node)."""
+def _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, off, pivots_inv, mult, todo):
+    """``integrate._factorise_into`` for the lanes in ``todo`` (block Thomas, blocks b = 0..nb-1, the
+    last the vehicle of mass m_vehicle, the others of mass m_node)."""
     nl = kx.shape[2]
     gh2 = gh * gh
     zero9 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -276,6 +286,8 @@ def _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, off, pivots_inv, mult):
         first = b == 0
         bp = b - 1 if b >= 1 else 0
         for l in range(nl):
+            if not todo[l]:
+                continue
             blk = _stiffness9(kx, kv, b, l, gh, gh2)
             nxt = _stiffness9(kx, kv, b + 1, l, gh, gh2)  # zero after the last element
             d = (mb + blk[0] + nxt[0], blk[1] + nxt[1], blk[2] + nxt[2],
@@ -312,8 +324,9 @@ def _kx_coupling_lane(kx, e, gh, R, nf, l):
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
-def _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, R, K, n):
-    """``integrate._solve_stage_flat`` for every lane: translational blocks of R in, of K out (K may be R)."""
+def _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, R, K, n, todo):
+    """``integrate._solve_stage_flat`` for the lanes in ``todo``: translational blocks of R in, of K
+    out (K may be R)."""
     nl = R.shape[1]
     nb = n - 1
     nf = n - 2
@@ -323,6 +336,8 @@ def _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, R, K, n):
         ivp = iv if first else _block_vel(b - 1, nf)
         mb = m_vehicle if b == nb - 1 else m_node
         for l in range(nl):
+            if not todo[l]:
+                continue
             c = _kx_coupling_lane(kx, b, gh, R, nf, l)
             c2 = _kx_coupling_lane(kx, b + 1, gh, R, nf, l)  # zero after the last element
             p0, p1, p2 = K[ivp, l], K[ivp + 1, l], K[ivp + 2, l]  # block b - 1, eliminated already
@@ -341,6 +356,8 @@ def _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, R, K, n):
         last = b == nb - 1
         ivn = iv if last else _block_vel(b + 1, nf)
         for l in range(nl):
+            if not todo[l]:
+                continue
             x0, x1, x2 = K[ivn, l], K[ivn + 1, l], K[ivn + 2, l]  # block b + 1, solved already
             if last:
                 x0 = x1 = x2 = 0.0
@@ -359,7 +376,7 @@ def _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, R, K, n):
 @njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
 def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
     """``integrate._ros2_into`` for every lane, in place: lane l steps from time T[l] by h."""
-    f0, y1, k1, k2, axis, length, rate, tension, geo_tension, active, kx, kv, off, pivots_inv, mult, tmp, _, end_force = ws
+    f0, y1, k1, k2, axis, length, rate, tension, geo_tension, active, kx, kv, off, pivots_inv, mult, tmp, _, end_force, todo = ws
     m = Y.shape[0]
     nl = Y.shape[1]
     rates_lanes(Y, wrench, T, 0.0, p, winds, gusts, lo, n, f0, axis, length, rate, tension, tmp, end_force)
@@ -380,26 +397,34 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
         for l in range(nl):
             active[e, l] = False
             geo_tension[e, l] = max(tension[e, l], 0.0)
-    _mark_stretched_lanes(Y, f0, h, True, n, p, active)
-    _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv)
-    _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, off, pivots_inv, mult)
+    for l in range(nl):
+        todo[l] = True
+    _mark_stretched_lanes(Y, f0, h, True, n, p, active, todo)
+    for l in range(nl):
+        todo[l] = True
+    _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo)
+    _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, off, pivots_inv, mult, todo)
     for j in range(m):
         for l in range(nl):
             k1[j, l] = f0[j, l]
+    # the stage solve again in the lanes whose implicit set grew at the stage (three solves at most)
     for _ in range(3):
-        _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, f0, k1, n)
+        _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, f0, k1, n, todo)
         for j in range(m):
             for l in range(nl):
-                y1[j, l] = Y[j, l] + h * k1[j, l]
-        if _mark_stretched_lanes(y1, y1, 0.0, False, n, p, active) == 0:
+                if todo[l]:
+                    y1[j, l] = Y[j, l] + h * k1[j, l]
+        if _mark_stretched_lanes(y1, y1, 0.0, False, n, p, active, todo) == 0:
             break
-        _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv)
-        _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, off, pivots_inv, mult)
+        _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo)
+        _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, off, pivots_inv, mult, todo)
+    for l in range(nl):
+        todo[l] = True
     rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, axis, length, rate, tension, tmp, end_force)
     for j in range(m):
         for l in range(nl):
             k2[j, l] -= 2.0 * k1[j, l]
-    _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, k2, k2, n)
+    _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, k2, k2, n, todo)
     for j in range(m):
         for l in range(nl):
             Y[j, l] = Y[j, l] + h * (1.5 * k1[j, l] + 0.5 * k2[j, l])
