@@ -1,0 +1,140 @@
+"""Where the batched step's time goes: each part of one physics step of a block of lanes, per lane,
+on one core, and the cost of an env reset.
+
+    python -m benchmarks.lanes
+
+The block is 32 envs of the default env (9-node tether) after 30 control steps of random direct
+actions (``TetheredHoverVectorEnv``); every part runs ``REPEATS`` times on the same inputs and
+the best of five is printed, in ns per lane. A physics step is: the attitude loop and rotor
+allocation once, two force evaluations, one axial Jacobian + block factorisation (more when an
+element snaps taut), two block solves, the active-set marks and the projection.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numba
+import numpy as np
+from numba import njit
+
+from tmav_gym import sim
+from tmav_gym.envs import _kernels as K
+from tmav_gym.envs.vector import TetheredHoverVectorEnv
+from tmav_gym.physics import lanes as L
+from tmav_gym.physics.params import P_MASS
+from tmav_gym.physics.tether import node_mass
+
+LANES = 32
+REPEATS = 2000
+
+
+@njit(cache=True)
+def _attitude(Y, CMD, p, reps):
+    w = Y.shape[1]
+    wrench = np.empty((4, w))
+    att = np.empty((10, w))
+    sim._command_attitude_lanes(CMD, p, att)
+    for _ in range(reps):
+        sim._attitude_wrench_lanes(Y, CMD, att, p, wrench)
+    return wrench
+
+
+@njit(cache=True)
+def _rates(Y, p, winds, gusts, n, reps):
+    ws = L.lane_workspace(n, Y.shape[0], Y.shape[1])
+    wrench = np.zeros((4, Y.shape[1]))
+    wrench[0] = 60.0
+    t = np.zeros(Y.shape[1])
+    for _ in range(reps):
+        L.rates_lanes(Y, wrench, t, 0.0, p, winds, gusts, 0, n, ws[0], ws[4], ws[5], ws[6], ws[7], ws[15], ws[17])
+    return ws[0]
+
+
+@njit(cache=True)
+def _prepared(Y, p, winds, gusts, n, h):
+    """A workspace with forces, Jacobian and factorisation of Y, every element implicit."""
+    ws = L.lane_workspace(n, Y.shape[0], Y.shape[1])
+    wrench = np.zeros((4, Y.shape[1]))
+    wrench[0] = 60.0
+    L.rates_lanes(Y, wrench, np.zeros(Y.shape[1]), 0.0, p, winds, gusts, 0, n, ws[0], ws[4], ws[5], ws[6], ws[7],
+                  ws[15], ws[17])
+    ws[9][:] = True
+    ws[18][:] = True
+    return ws
+
+
+@njit(cache=True)
+def _factorise(Y, p, ws, n, h, reps):
+    todo = ws[18]
+    for _ in range(reps):
+        L._axial_jacobian_lanes(ws[4], ws[5], ws[6], Y, ws[7], ws[9], p, n, ws[10], ws[11], todo)
+        L._factorise_lanes(ws[10], ws[11], node_mass(n, p), p[P_MASS], L.GAMMA * h, n - 1, ws[12], ws[13], ws[14],
+                           todo)
+    return ws[13]
+
+
+@njit(cache=True)
+def _solve(p, ws, n, h, reps):
+    for _ in range(reps):
+        L._solve_lanes(ws[13], ws[14], ws[12], ws[10], node_mass(n, p), p[P_MASS], L.GAMMA * h, ws[0], ws[2], n,
+                       ws[18])
+    return ws[2]
+
+
+@njit(cache=True)
+def _step(Y, p, winds, gusts, n, h, reps):
+    ws = L.lane_workspace(n, Y.shape[0], Y.shape[1])
+    wrench = np.zeros((4, Y.shape[1]))
+    wrench[0] = 60.0
+    t = np.zeros(Y.shape[1])
+    y = Y.copy()
+    for _ in range(reps):
+        y[:] = Y
+        L.ros2_lanes(y, wrench, t, h, p, winds, gusts, 0, n, ws)
+    return y
+
+
+def _best_ns(fn, *args) -> float:
+    fn(*args)
+    best = np.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        fn(*args)
+        best = min(best, time.perf_counter() - t0)
+    return best / REPEATS / LANES * 1e9
+
+
+def main() -> None:
+    numba.set_num_threads(1)
+    venv = TetheredHoverVectorEnv(num_envs=LANES)
+    venv.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        venv.step(rng.uniform(-1.0, 1.0, (LANES, 3)).astype(np.float32))
+    b = venv._batch
+    s = b.s
+    _, cmd = K.prepare_batch(np.zeros((LANES, 3)), b.states, b.targets, s.c, s.e)
+    Y = np.ascontiguousarray(b.states.T)
+    CMD = np.ascontiguousarray(cmd.T)
+    ws = _prepared(Y, s.p, b.winds, b.gusts, s.n, s.h)
+    rows = [
+        ("attitude loop + rotor allocation", _best_ns(_attitude, Y, CMD, s.p, REPEATS)),
+        ("force evaluation (x2 per step)", _best_ns(_rates, Y, s.p, b.winds, b.gusts, s.n, REPEATS)),
+        ("axial Jacobian + block factorisation", _best_ns(_factorise, Y, s.p, ws, s.n, s.h, REPEATS)),
+        ("block solve (x2 per step)", _best_ns(_solve, s.p, ws, s.n, s.h, REPEATS)),
+        ("whole ROS2 step (without the attitude loop)", _best_ns(_step, Y, s.p, b.winds, b.gusts, s.n, s.h, REPEATS)),
+    ]
+    print(f"block of {LANES} lanes, {s.n} nodes, one thread; ns per lane")
+    for name, ns in rows:
+        print(f"  {name:46s} {ns:8.1f}")
+    idx = np.arange(LANES)
+    b.reset_envs(idx[:4])
+    t0 = time.perf_counter()
+    for _ in range(5):
+        b.reset_envs(idx)
+    print(f"  env reset (wind, start state, static tether)  {(time.perf_counter() - t0) / (5 * LANES) * 1e6:8.1f} us")
+
+
+if __name__ == "__main__":
+    main()
