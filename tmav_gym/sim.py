@@ -13,7 +13,12 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .control.attitude import _attitude_wrench4, _desired_attitude9, geometric_wrench4, ideal_attitude_into
+from .control.attitude import (
+    _attitude_wrench4,
+    _desired_attitude9,
+    geometric_wrench4,
+    ideal_attitude_into,
+)
 from .control.saturated import _saturate3, _saturated_thrust_vector3
 from .physics.integrate import (
     _step_fixed_inplace,
@@ -25,9 +30,9 @@ from .physics.lanes import LANE_FASTMATH, lane_workspace, project_lanes, ros2_la
 from .physics.params import (
     FASTMATH,
     P_ATT_IDEAL,
-    P_YAW_CMD,
     P_TETHER_LENGTH,
     P_TETHER_ON,
+    P_YAW_CMD,
     S_NODES,
     S_OMEGA,
     S_POS,
