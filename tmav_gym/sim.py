@@ -200,9 +200,8 @@ def _command_attitude_lanes(CMD, p, ATT):
     for l in range(CMD.shape[1]):
         t0, t1, t2 = CMD[0, l], CMD[1, l], CMD[2, l]
         ATT[0, l] = math.sqrt(t0 ** 2 + t1 ** 2 + t2 ** 2)
-        rd = _desired_attitude9(t0, t1, t2, p[P_YAW_CMD])
-        for k in range(9):
-            ATT[1 + k, l] = rd[k]
+        (ATT[1, l], ATT[2, l], ATT[3, l], ATT[4, l], ATT[5, l], ATT[6, l], ATT[7, l], ATT[8, l],
+         ATT[9, l]) = _desired_attitude9(t0, t1, t2, p[P_YAW_CMD])
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
