@@ -54,11 +54,9 @@ from .params import (
     S_VEL,
 )
 from .tether import (
-    MIN_LENGTH,
     _element_jacobian_into,
-    axial_force,
-    drag_on_element,
     element_drag,
+    element_end_forces,
     element_geometry,
     node_forces,
     node_mass,
@@ -137,28 +135,13 @@ def _rates_core(state, f_thrust, tau0, tau1, tau2, t, p, wind, gusts, n, dy, axi
             else:
                 bx, by, bz = state[S_POS], state[S_POS + 1], state[S_POS + 2]
                 bvx, bvy, bvz = state[S_VEL], state[S_VEL + 1], state[S_VEL + 2]
-            d0, d1, d2 = bx - ax, by - ay, bz - az
-            l = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            t0 = t1 = t2 = 0.0
-            lr = 0.0
-            if l > MIN_LENGTH:
-                t0, t1, t2 = d0 / l, d1 / l, d2 / l
-                lr = t0 * (bvx - avx) + t1 * (bvy - avy) + t2 * (bvz - avz)
+            t0, t1, t2, l, lr, T, ga0, ga1, ga2, gb0, gb1, gb2 = element_end_forces(
+                bx - ax, by - ay, bz - az, bvx - avx, bvy - avy, bvz - avz, air0 - 0.5 * (avx + bvx),
+                air1 - 0.5 * (avy + bvy), air2 - 0.5 * (avz + bvz), l_u, ea, d, tension_only, kd, half_weight)
             axis[e, 0], axis[e, 1], axis[e, 2] = t0, t1, t2
             length[e] = l
             rate[e] = lr
-            T = axial_force(l, lr, l_u, ea, d, tension_only)
             tension[e] = T
-            D0, D1, D2 = drag_on_element(
-                air0 - 0.5 * (avx + bvx), air1 - 0.5 * (avy + bvy), air2 - 0.5 * (avz + bvz), t0, t1, t2, kd
-            )
-            # eq 16: +T t on node a, -T t on node b, half of drag and weight to each end
-            ga0 = T * t0 + 0.5 * D0
-            ga1 = T * t1 + 0.5 * D1
-            ga2 = T * t2 + 0.5 * D2 - half_weight
-            gb0 = -T * t0 + 0.5 * D0
-            gb1 = -T * t1 + 0.5 * D1
-            gb2 = -T * t2 + 0.5 * D2 - half_weight
             if e >= 1:
                 j = iv + 3 * (e - 1)
                 dy[j] += ga0

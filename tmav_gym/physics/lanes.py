@@ -3,10 +3,11 @@
 A block holds W simulations side by side: the state ``Y`` is (m, W), ``Y[j, l]`` is entry j of the
 state vector of simulation l (the layout of ``params``). Every loop of the step runs over the lanes
 innermost and calls the same per-element and per-block arithmetic as the one-state kernels (the
-inline helpers of ``tether``, ``vehicle``, ``wind`` and ``integrate``), so the compiler turns it
-into SIMD code across simulations; a one-state step is a scalar chain of dependent divisions and
-square roots that leaves most of the core idle. Lanes never interact: simulation l of a block gets
-the same result whatever the other lanes hold.
+inline helpers of ``tether``, ``vehicle``, ``wind`` and ``integrate``). Consecutive lanes are
+independent, so the core overlaps their chains of divisions and square roots (a one-state step is
+one such chain, which leaves most of the core idle); LLVM vectorises only a few of these loops
+(see the README's speed section). Lanes never interact: simulation l of a block gets the same
+result whatever the other lanes hold.
 
 The method, the active set of implicit elements and its re-factorisation are exactly those of
 ``integrate._ros2_into`` (see its module docstring); a block repeats the stage solve only in the lanes
@@ -38,15 +39,7 @@ from .params import (
     S_QUAT,
     S_VEL,
 )
-from .tether import (
-    MIN_LENGTH,
-    atan2_nonneg,
-    axial_force,
-    drag_from_geometry,
-    drag_geometry,
-    element_jacobian9,
-    node_mass,
-)
+from .tether import element_end_forces, element_jacobian9, node_mass
 from .vehicle import _angular_acceleration3, _frame_drag3, _quaternion_rate4
 from .wind import _wind_velocity3
 
@@ -68,7 +61,7 @@ def lane_workspace(n, m, w):
     """Scratch arrays of one block step: n nodes, state length m, w lanes.
 
     The per-element stacks have one extra element, always zero, after the last: the loops then
-    read "element e + 1" and "block b - 1" without a branch (which would stop vectorisation)."""
+    read "element e + 1" and "block b - 1" without a branch on the load."""
     ne = max(n - 1, 1)
     return (
         np.empty((m, w)),  # f0
@@ -142,28 +135,16 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, axis, length, rate
                 if not near:
                     ax = ay = az = avx = avy = avz = 0.0
                 bvx, bvy, bvz = Y[jb, l], Y[jb + 1, l], Y[jb + 2, l]
-                d0, d1, d2 = Y[ib, l] - ax, Y[ib + 1, l] - ay, Y[ib + 2, l] - az
-                ls = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-                inv = 1.0 / ls if ls > MIN_LENGTH else 0.0
-                t0, t1, t2 = d0 * inv, d1 * inv, d2 * inv
-                lr = t0 * (bvx - avx) + t1 * (bvy - avy) + t2 * (bvz - avz)
+                t0, t1, t2, ls, lr, T_e, ga0, ga1, ga2, gb0, gb1, gb2 = element_end_forces(
+                    Y[ib, l] - ax, Y[ib + 1, l] - ay, Y[ib + 2, l] - az, bvx - avx, bvy - avy, bvz - avz,
+                    tmp[_T_AIR, l] - 0.5 * (avx + bvx), tmp[_T_AIR + 1, l] - 0.5 * (avy + bvy),
+                    tmp[_T_AIR + 2, l] - 0.5 * (avz + bvz), l_u, ea, d, tension_only, kd, half_weight)
                 axis[e, 0, l], axis[e, 1, l], axis[e, 2, l] = t0, t1, t2
                 length[e, l] = ls
                 rate[e, l] = lr
-                T_e = axial_force(ls, lr, l_u, ea, d, tension_only)
                 tension[e, l] = T_e
-                speed2, ua, n0, n1, n2, un = drag_geometry(
-                    tmp[_T_AIR, l] - 0.5 * (avx + bvx), tmp[_T_AIR + 1, l] - 0.5 * (avy + bvy),
-                    tmp[_T_AIR + 2, l] - 0.5 * (avz + bvz), t0, t1, t2)
-                D0, D1, D2 = drag_from_geometry(speed2, ua, n0, n1, n2, un, atan2_nonneg(un, abs(ua)), t0, t1, t2,
-                                                kd)
-                # eq 16: +T t on node a, -T t on node b, half of drag and weight to each end
-                end_force[e, 0, l] = T_e * t0 + 0.5 * D0
-                end_force[e, 1, l] = T_e * t1 + 0.5 * D1
-                end_force[e, 2, l] = T_e * t2 + 0.5 * D2 - half_weight
-                end_force[e, 3, l] = -T_e * t0 + 0.5 * D0
-                end_force[e, 4, l] = -T_e * t1 + 0.5 * D1
-                end_force[e, 5, l] = -T_e * t2 + 0.5 * D2 - half_weight
+                end_force[e, 0, l], end_force[e, 1, l], end_force[e, 2, l] = ga0, ga1, ga2
+                end_force[e, 3, l], end_force[e, 4, l], end_force[e, 5, l] = gb0, gb1, gb2
         # block b (node b + 1; the last is the vehicle, eq 17) is element b's far end and element
         # b + 1's near end (the zero element after the last for the vehicle)
         for b in range(ne):

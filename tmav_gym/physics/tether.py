@@ -121,22 +121,23 @@ def atan2_nonneg(y, x):
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
-def drag_geometry(u0, u1, u2, t0, t1, t2):
-    """The quantities of eqs 11-13 before the angle: (|u|^2, u.t, u's normal part n (3), |n|)."""
+def drag_on_element(u0, u1, u2, t0, t1, t2, k):
+    """Eqs 11-13 for one element: drag (N, world) from the air velocity u relative to its midpoint.
+
+    ``t`` is the unit axis (zero for a zero-length element), ``k = 1/2 rho C_d d_c l_u``;
+    theta = angle between the axis and u, in [0, pi/2]. Normal part k f_p(theta) |u|^2 along u's
+    component normal to the axis; tangential part k f_q(theta) |u|^2 along the axis, signed like u's.
+    """
     speed2 = u0 * u0 + u1 * u1 + u2 * u2
+    if speed2 < 1e-24:
+        return 0.0, 0.0, 0.0
+    speed = math.sqrt(speed2)
     ua = u0 * t0 + u1 * t1 + u2 * t2
     n0 = u0 - ua * t0
     n1 = u1 - ua * t1
     n2 = u2 - ua * t2
-    return speed2, ua, n0, n1, n2, math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
-
-
-@njit(cache=True, fastmath=FASTMATH, inline="always")
-def drag_from_geometry(speed2, ua, n0, n1, n2, un, theta, t0, t1, t2, k):
-    """Eqs 11-13 from ``drag_geometry`` and theta = atan2(|n|, |u.t|): the drag (N, world) as a 3-tuple."""
-    if speed2 < 1e-24:
-        return 0.0, 0.0, 0.0
-    speed = math.sqrt(speed2)
+    un = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    theta = atan2_nonneg(un, abs(ua))
     kn = 0.0
     if un > 1e-12:
         kn = k * speed2 * loading_normal(abs(ua) / speed, un / speed) / un
@@ -145,16 +146,22 @@ def drag_from_geometry(speed2, ua, n0, n1, n2, un, theta, t0, t1, t2, k):
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
-def drag_on_element(u0, u1, u2, t0, t1, t2, k):
-    """Eqs 11-13 for one element: drag (N, world) from the air velocity u relative to its midpoint.
-
-    ``t`` is the unit axis (zero for a zero-length element), ``k = 1/2 rho C_d d_c l_u``;
-    theta = angle between the axis and u, in [0, pi/2]. Normal part k f_p(theta) |u|^2 along u's
-    component normal to the axis; tangential part k f_q(theta) |u|^2 along the axis, signed like u's.
-    """
-    speed2, ua, n0, n1, n2, un = drag_geometry(u0, u1, u2, t0, t1, t2)
-    theta = atan2_nonneg(un, abs(ua))
-    return drag_from_geometry(speed2, ua, n0, n1, n2, un, theta, t0, t1, t2, k)
+def element_end_forces(d0, d1, d2, w0, w1, w2, u0, u1, u2, l_u, ea, d, tension_only, kd, half_weight):
+    """Eqs 8-13 and 16 for one element from its span d = x_b - x_a, its end velocity difference
+    w = v_b - v_a and the air velocity u relative to its midpoint: (unit axis t (3), stretched length,
+    elongation rate, axial force, force on node a (3), force on node b (3)). Eq 16: +T t on node a,
+    -T t on node b, half of the drag and of the weight to each end."""
+    ls = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    # one reciprocal, no branch on the axis: written as x / ls, the batched kernels' vectorised
+    # loops and their scalar remainders round the axis differently (a test caught it)
+    inv = 1.0 / ls if ls > MIN_LENGTH else 0.0
+    t0, t1, t2 = d0 * inv, d1 * inv, d2 * inv
+    lr = t0 * w0 + t1 * w1 + t2 * w2
+    T = axial_force(ls, lr, l_u, ea, d, tension_only)
+    D0, D1, D2 = drag_on_element(u0, u1, u2, t0, t1, t2, kd)
+    return (t0, t1, t2, ls, lr, T,
+            T * t0 + 0.5 * D0, T * t1 + 0.5 * D1, T * t2 + 0.5 * D2 - half_weight,
+            -T * t0 + 0.5 * D0, -T * t1 + 0.5 * D1, -T * t2 + 0.5 * D2 - half_weight)
 
 
 @njit(cache=True, fastmath=FASTMATH)
