@@ -238,3 +238,36 @@ def test_initial_state_above_the_anchor_is_finite():
     cfg = SimConfig().replace(tether={"n_nodes": 41})
     y = sim.initial_state(np.array([0.0, 0.0, 9.0]), params=cfg.params_array(), n_nodes=41)
     assert np.all(np.isfinite(y))
+
+
+@pytest.mark.parametrize("ground", [True, False])
+def test_a_hanging_equilibrium_off_the_ground_leaves_no_stretched_one(ground):
+    """``static_tether`` returns a hanging shape (a slack element, no node on the ground) without the
+    fully stretched chain's Newton restarts; that is only right if the restarts cannot find an
+    equilibrium there too. Checked on starts around the hover target, where resets need it."""
+    from tmav_gym.physics import statics
+
+    n_nodes = 9
+    p = SimConfig().replace(tether={"n_nodes": n_nodes, "ground": ground}).params_array()
+    ne = n_nodes - 1
+    w = 0.028 * (L / ne) * 9.796
+    rng = np.random.default_rng(3)
+    tops = np.array([0.0, 0.0, 10.0]) + rng.uniform(-1.0, 1.0, (300, 3)) * [1.0, 1.0, 1.5]
+    tops[:100, :2] *= 0.05  # near vertical
+    shortcut = 0
+    for top in tops:
+        chord = np.linalg.norm(top)
+        top = top * min(1.0, L / chord)
+        converged, _ = statics.catenary_chain(top, L, w, EA, ne, False)
+        hang = statics.drape_nodes(top, L, w, EA, ne) if ground else statics.hanging_strands(top, L, w, EA, ne)
+        if converged or hang is None or (ground and hang[:, 2].min() <= 0.0):
+            continue
+        if statics.static_residual(hang, top, L, w, EA, ground) >= statics.RESIDUAL_TOL:
+            continue
+        shortcut += 1
+        _, full = statics.catenary_chain(top, L, w, EA, ne, True)
+        if ground:
+            full[:, 2] = np.maximum(full[:, 2], 0.0)
+        assert statics.static_residual(full, top, L, w, EA, ground) >= statics.RESIDUAL_TOL, top
+        np.testing.assert_array_equal(static_tether(top, p, n_nodes), hang)
+    assert shortcut > 50

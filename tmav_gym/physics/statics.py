@@ -213,12 +213,12 @@ def _chain_newton(D, Z, L, w, ea, ne, H, V0, on_ground):
 
 
 @njit(cache=True, error_model="numpy")
-def _solve_chain(D, Z, L, w, ea, ne, H, V0, on_ground):
-    """``_chain_newton`` from (H, V0), then, if that stalls, from the lowest point at each node in
-    turn (V0 = -(j + 1/2) w) with a few horizontal tensions; the best (residual, H, V0)."""
+def _solve_chain(D, Z, L, w, ea, ne, H, V0, on_ground, restarts=True):
+    """``_chain_newton`` from (H, V0), then, if that stalls and ``restarts``, from the lowest point
+    at each node in turn (V0 = -(j + 1/2) w) with a few horizontal tensions; the best (residual, H, V0)."""
     res, H, V0 = _chain_newton(D, Z, L, w, ea, ne, H, V0, on_ground)
     w_total = w * ne
-    if res > 1e-9 * L:
+    if restarts and res > 1e-9 * L:
         for j in range(ne):
             for hf in (0.3, 0.03, 3.0, 0.003):
                 r1, H1, V1 = _chain_newton(D, Z, L, w, ea, ne, hf * w_total, -(j + 0.5) * w, on_ground)
@@ -249,11 +249,12 @@ def chain_nodes(H, V0, ex, ey, l_u, w, ea, ne, on_ground):
 
 
 @njit(cache=True, error_model="numpy")
-def catenary_chain(top, L, w, ea, ne):
+def catenary_chain(top, L, w, ea, ne, restarts=True):
     """Interior nodes (ne-1, 3) of the fully stretched chain from O to ``top`` (kind 1), from the
-    continuous catenary's starting guess (as in MAP / FAST). A top right above the anchor gets a
-    1 cm horizontal offset (the chain has no unique plane there). The result may not be an
-    equilibrium: check ``static_residual``."""
+    continuous catenary's starting guess (as in MAP / FAST); with ``restarts``, from more starts
+    if that one stalls (``_solve_chain``). A top right above the anchor gets a 1 cm horizontal
+    offset (the chain has no unique plane there). Returns (converged: the chain's end meets
+    ``top``, nodes); the result may not be an equilibrium: check ``static_residual``."""
     w_total = w * ne
     D = math.sqrt(top[0] * top[0] + top[1] * top[1])
     Z = top[2]
@@ -274,8 +275,8 @@ def catenary_chain(top, L, w, ea, ne):
         wl = w_total / L
         H = wl * D / (2.0 * lam)
         V0 = 0.5 * wl * (Z / math.tanh(lam) + L) - w_total
-    _, H, V0 = _solve_chain(D, Z, L, w, ea, ne, H, V0, False)
-    return chain_nodes(H, V0, ex, ey, L / ne, w, ea, ne, False)
+    res, H, V0 = _solve_chain(D, Z, L, w, ea, ne, H, V0, False, restarts)
+    return res <= 1e-9 * L, chain_nodes(H, V0, ex, ey, L / ne, w, ea, ne, False)
 
 
 @njit(cache=True, error_model="numpy")
@@ -331,17 +332,36 @@ def static_tether(top, params: np.ndarray, n_nodes: int) -> np.ndarray:
     w = p[P_LINEAR_DENSITY] * l_u * p[P_GRAVITY]
     ea = p[P_EA]
     ground = p[P_GROUND_ON] != 0.0
-    nodes = catenary_chain(top, L, w, ea, ne)
-    if ground:
-        nodes[:, 2] = np.maximum(nodes[:, 2], 0.0)
-    best, best_res = nodes, static_residual(nodes, top, L, w, ea, ground)
-    if best_res < RESIDUAL_TOL or p[P_TENSION_ONLY] == 0.0:
+
+    tension_only = p[P_TENSION_ONLY] != 0.0
+
+    def catenary(restarts):
+        converged, nodes = catenary_chain(top, L, w, ea, ne, restarts)
+        if ground:
+            nodes[:, 2] = np.maximum(nodes[:, 2], 0.0)
+        return converged, nodes, static_residual(nodes, top, L, w, ea, ground)
+
+    def hanging():
+        nodes = drape_nodes(top, L, w, ea, ne) if ground else hanging_strands(top, L, w, ea, ne)
+        return nodes, (math.inf if nodes is None else static_residual(nodes, top, L, w, ea, ground))
+
+    converged, best, best_res = catenary(False)
+    drape = None
+    if not converged:
+        drape, drape_res = hanging()
+        if drape_res < RESIDUAL_TOL and tension_only and (not ground or drape[:, 2].min() > 0.0):
+            # an equilibrium with no node on the ground is the only one (the chain's energy is
+            # convex, so every equilibrium is a minimum of it, and the stretched elements fix every
+            # node), so the catenary's restarts, most of a reset's cost, can be skipped; nodes
+            # lying on the ground could be rearranged, so there the catenary keeps precedence
+            return drape
+        _, best, best_res = catenary(True)
+    if best_res < RESIDUAL_TOL or not tension_only:
         return best
-    drape = drape_nodes(top, L, w, ea, ne) if ground else hanging_strands(top, L, w, ea, ne)
-    if drape is not None:
-        r = static_residual(drape, top, L, w, ea, ground)
-        if r < best_res:
-            best, best_res = drape, r
+    if converged:
+        drape, drape_res = hanging()
+    if drape_res < best_res:
+        best, best_res = drape, drape_res
     if ground and best_res >= RESIDUAL_TOL and math.hypot(top[0], top[1]) > 1e-6:
         ok, cand = touchdown_chain(top, L, w, ea, ne)
         if ok:
