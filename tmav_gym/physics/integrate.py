@@ -55,6 +55,7 @@ from .params import (
 )
 from .tether import (
     _element_jacobian_into,
+    element_axial,
     element_drag,
     element_end_forces,
     element_geometry,
@@ -135,9 +136,11 @@ def _rates_core(state, f_thrust, tau0, tau1, tau2, t, p, wind, gusts, n, dy, axi
             else:
                 bx, by, bz = state[S_POS], state[S_POS + 1], state[S_POS + 2]
                 bvx, bvy, bvz = state[S_VEL], state[S_VEL + 1], state[S_VEL + 2]
-            t0, t1, t2, l, lr, T, ga0, ga1, ga2, gb0, gb1, gb2 = element_end_forces(
-                bx - ax, by - ay, bz - az, bvx - avx, bvy - avy, bvz - avz, air0 - 0.5 * (avx + bvx),
-                air1 - 0.5 * (avy + bvy), air2 - 0.5 * (avz + bvz), l_u, ea, d, tension_only, kd, half_weight)
+            t0, t1, t2, l, lr, T = element_axial(bx - ax, by - ay, bz - az, bvx - avx, bvy - avy, bvz - avz,
+                                                 l_u, ea, d, tension_only)
+            ga0, ga1, ga2, gb0, gb1, gb2 = element_end_forces(
+                t0, t1, t2, T, air0 - 0.5 * (avx + bvx), air1 - 0.5 * (avy + bvy), air2 - 0.5 * (avz + bvz), kd,
+                half_weight)
             axis[e, 0], axis[e, 1], axis[e, 2] = t0, t1, t2
             length[e] = l
             rate[e] = lr

@@ -39,7 +39,7 @@ from .params import (
     S_QUAT,
     S_VEL,
 )
-from .tether import element_end_forces, element_jacobian9, node_mass
+from .tether import element_axial, element_end_forces, element_jacobian9, node_mass
 from .vehicle import _angular_acceleration3, _frame_drag3, _quaternion_rate4
 from .wind import _wind_velocity3
 
@@ -134,15 +134,22 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, axis, length, rate
                 avx, avy, avz = Y[ja, l], Y[ja + 1, l], Y[ja + 2, l]
                 if not near:
                     ax = ay = az = avx = avy = avz = 0.0
-                bvx, bvy, bvz = Y[jb, l], Y[jb + 1, l], Y[jb + 2, l]
-                t0, t1, t2, ls, lr, T_e, ga0, ga1, ga2, gb0, gb1, gb2 = element_end_forces(
-                    Y[ib, l] - ax, Y[ib + 1, l] - ay, Y[ib + 2, l] - az, bvx - avx, bvy - avy, bvz - avz,
-                    tmp[_T_AIR, l] - 0.5 * (avx + bvx), tmp[_T_AIR + 1, l] - 0.5 * (avy + bvy),
-                    tmp[_T_AIR + 2, l] - 0.5 * (avz + bvz), l_u, ea, d, tension_only, kd, half_weight)
+                t0, t1, t2, ls, lr, T_e = element_axial(
+                    Y[ib, l] - ax, Y[ib + 1, l] - ay, Y[ib + 2, l] - az, Y[jb, l] - avx, Y[jb + 1, l] - avy,
+                    Y[jb + 2, l] - avz, l_u, ea, d, tension_only)
                 axis[e, 0, l], axis[e, 1, l], axis[e, 2, l] = t0, t1, t2
                 length[e, l] = ls
                 rate[e, l] = lr
                 tension[e, l] = T_e
+            # the drag in a loop of its own: LLVM vectorises this one (not the one above)
+            for l in range(nl):
+                avx, avy, avz = Y[ja, l], Y[ja + 1, l], Y[ja + 2, l]
+                if not near:
+                    avx = avy = avz = 0.0
+                ga0, ga1, ga2, gb0, gb1, gb2 = element_end_forces(
+                    axis[e, 0, l], axis[e, 1, l], axis[e, 2, l], tension[e, l],
+                    tmp[_T_AIR, l] - 0.5 * (avx + Y[jb, l]), tmp[_T_AIR + 1, l] - 0.5 * (avy + Y[jb + 1, l]),
+                    tmp[_T_AIR + 2, l] - 0.5 * (avz + Y[jb + 2, l]), kd, half_weight)
                 end_force[e, 0, l], end_force[e, 1, l], end_force[e, 2, l] = ga0, ga1, ga2
                 end_force[e, 3, l], end_force[e, 4, l], end_force[e, 5, l] = gb0, gb1, gb2
         # block b (node b + 1; the last is the vehicle, eq 17) is element b's far end and element

@@ -146,21 +146,25 @@ def drag_on_element(u0, u1, u2, t0, t1, t2, k):
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
-def element_end_forces(d0, d1, d2, w0, w1, w2, u0, u1, u2, l_u, ea, d, tension_only, kd, half_weight):
-    """Eqs 8-13 and 16 for one element from its span d = x_b - x_a, its end velocity difference
-    w = v_b - v_a and the air velocity u relative to its midpoint: (unit axis t (3), stretched length,
-    elongation rate, axial force, force on node a (3), force on node b (3)). Eq 16: +T t on node a,
-    -T t on node b, half of the drag and of the weight to each end."""
+def element_axial(d0, d1, d2, w0, w1, w2, l_u, ea, d, tension_only):
+    """Eqs 8-10 for one element from its span d = x_b - x_a and its end velocity difference
+    w = v_b - v_a: (unit axis t (3), stretched length, elongation rate, axial force)."""
     ls = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
     # one reciprocal, no branch on the axis: written as x / ls, the batched kernels' vectorised
     # loops and their scalar remainders round the axis differently (a test caught it)
     inv = 1.0 / ls if ls > MIN_LENGTH else 0.0
     t0, t1, t2 = d0 * inv, d1 * inv, d2 * inv
     lr = t0 * w0 + t1 * w1 + t2 * w2
-    T = axial_force(ls, lr, l_u, ea, d, tension_only)
+    return t0, t1, t2, ls, lr, axial_force(ls, lr, l_u, ea, d, tension_only)
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def element_end_forces(t0, t1, t2, T, u0, u1, u2, kd, half_weight):
+    """Eqs 11-13 and 16 for one element of unit axis t and axial force T, with the air velocity u
+    relative to its midpoint: (force on node a (3), force on node b (3)). Eq 16: +T t on node a,
+    -T t on node b, half of the drag and of the weight to each end."""
     D0, D1, D2 = drag_on_element(u0, u1, u2, t0, t1, t2, kd)
-    return (t0, t1, t2, ls, lr, T,
-            T * t0 + 0.5 * D0, T * t1 + 0.5 * D1, T * t2 + 0.5 * D2 - half_weight,
+    return (T * t0 + 0.5 * D0, T * t1 + 0.5 * D1, T * t2 + 0.5 * D2 - half_weight,
             -T * t0 + 0.5 * D0, -T * t1 + 0.5 * D1, -T * t2 + 0.5 * D2 - half_weight)
 
 
