@@ -47,7 +47,7 @@ def _rates(Y, p, winds, gusts, n, reps):
     wrench[0] = 60.0
     t = np.zeros(Y.shape[1])
     for _ in range(reps):
-        L.rates_lanes(Y, wrench, t, 0.0, p, winds, gusts, 0, n, ws[0], ws[4], ws[5], ws[6], ws[7], ws[15], ws[17])
+        L.rates_lanes(Y, wrench, t, 0.0, p, winds, gusts, 0, n, ws[0], ws)
     return ws[0]
 
 
@@ -57,8 +57,7 @@ def _prepared(Y, p, winds, gusts, n, h):
     ws = L.lane_workspace(n, Y.shape[0], Y.shape[1])
     wrench = np.zeros((4, Y.shape[1]))
     wrench[0] = 60.0
-    L.rates_lanes(Y, wrench, np.zeros(Y.shape[1]), 0.0, p, winds, gusts, 0, n, ws[0], ws[4], ws[5], ws[6], ws[7],
-                  ws[15], ws[17])
+    L.rates_lanes(Y, wrench, np.zeros(Y.shape[1]), 0.0, p, winds, gusts, 0, n, ws[0], ws)
     ws[9][:] = True
     ws[18][:] = True
     return ws

@@ -68,7 +68,7 @@ def lane_workspace(n, m, w):
         np.empty((m, w)),  # y1
         np.empty((m, w)),  # k1
         np.empty((m, w)),  # k2
-        np.empty((ne, 3, w)),  # axis
+        np.empty((3, ne, w)),  # axis (component first: see rates_lanes)
         np.empty((ne, w)),  # length
         np.empty((ne, w)),  # rate
         np.empty((ne, w)),  # tension
@@ -81,16 +81,21 @@ def lane_workspace(n, m, w):
         np.zeros((ne + 1, 9, w)),  # mult
         np.empty((N_TMP, w)),  # tmp
         np.empty((4, w)),  # wrench
-        np.zeros((ne + 1, 6, w)),  # element end forces: on its near node (3), on its far node (3)
+        np.zeros((6, ne + 1, w)),  # element end forces: on its near node (3), on its far node (3)
         np.empty(w, dtype=np.bool_),  # todo: the lanes a stage solve is (re)done for
+        np.zeros((3, n, w)),  # node positions: the anchor (zero), interior nodes, the vehicle
+        np.zeros((3, n, w)),  # node velocities, the same
+        np.empty((3, ne, w)),  # air velocity at each element
     )
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
-def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, axis, length, rate, tension, tmp, end_force):
+def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws):
     """``integrate.rates_into`` for every lane: F(Y) into DY under the held wrenches (4, W), lane l at
-    time T[l] + dt in the wind ``winds[lo + l]``, ``gusts[lo + l]``; ``end_force`` a (ne + 1, 6, W)
-    scratch whose last element is zero."""
+    time T[l] + dt in the wind ``winds[lo + l]``, ``gusts[lo + l]``; scratch and the per-element
+    results (axis, length, rate, tension) in the workspace ``ws`` (``lane_workspace``)."""
+    axis, length, rate, tension, tmp, end_force, node_pos, node_vel, air_e = (ws[4], ws[5], ws[6], ws[7], ws[15],
+                                                                             ws[17], ws[19], ws[20], ws[21])
     nl = Y.shape[1]
     m_v = p[P_MASS]
     g = p[P_GRAVITY]
@@ -125,40 +130,45 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, axis, length, rate
         tension_only = p[P_TENSION_ONLY] != 0.0
         kd = 0.5 * p[P_RHO] * p[P_TETHER_CD] * p[P_TETHER_DIAM] * l_u
         half_weight = 0.5 * p[P_LINEAR_DENSITY] * l_u * g
-        for e in range(ne):
-            ib, jb = _block_pos(e, nf), _block_vel(e, nf)  # far node b
-            near = e >= 1  # node a is free (else the anchor, at rest at O)
-            ia, ja = (_block_pos(e - 1, nf), _block_vel(e - 1, nf)) if near else (ib, jb)
+        # per element e and lane l, the flat index i = e W + l (its far node: i + W): each loop below
+        # then runs over all elements at once, and LLVM vectorises the drag's (one loop per element
+        # would rerun the vectorised loop's run-time checks for only W lanes)
+        for k in range(3):
             for l in range(nl):
-                ax, ay, az = Y[ia, l], Y[ia + 1, l], Y[ia + 2, l]
-                avx, avy, avz = Y[ja, l], Y[ja + 1, l], Y[ja + 2, l]
-                if not near:
-                    ax = ay = az = avx = avy = avz = 0.0
-                t0, t1, t2, ls, lr, T_e = element_axial(
-                    Y[ib, l] - ax, Y[ib + 1, l] - ay, Y[ib + 2, l] - az, Y[jb, l] - avx, Y[jb + 1, l] - avy,
-                    Y[jb + 2, l] - avz, l_u, ea, d, tension_only)
-                axis[e, 0, l], axis[e, 1, l], axis[e, 2, l] = t0, t1, t2
-                length[e, l] = ls
-                rate[e, l] = lr
-                tension[e, l] = T_e
-            # the drag in a loop of its own: LLVM vectorises this one (not the one above)
-            for l in range(nl):
-                avx, avy, avz = Y[ja, l], Y[ja + 1, l], Y[ja + 2, l]
-                if not near:
-                    avx = avy = avz = 0.0
-                ga0, ga1, ga2, gb0, gb1, gb2 = element_end_forces(
-                    axis[e, 0, l], axis[e, 1, l], axis[e, 2, l], tension[e, l],
-                    tmp[_T_AIR, l] - 0.5 * (avx + Y[jb, l]), tmp[_T_AIR + 1, l] - 0.5 * (avy + Y[jb + 1, l]),
-                    tmp[_T_AIR + 2, l] - 0.5 * (avz + Y[jb + 2, l]), kd, half_weight)
-                end_force[e, 0, l], end_force[e, 1, l], end_force[e, 2, l] = ga0, ga1, ga2
-                end_force[e, 3, l], end_force[e, 4, l], end_force[e, 5, l] = gb0, gb1, gb2
+                node_pos[k, n - 1, l] = Y[S_POS + k, l]
+                node_vel[k, n - 1, l] = Y[S_VEL + k, l]
+            for b in range(nf):
+                for l in range(nl):
+                    node_pos[k, b + 1, l] = Y[S_NODES + 3 * b + k, l]
+                    node_vel[k, b + 1, l] = Y[iv + 3 * b + k, l]
+            for e in range(ne):
+                for l in range(nl):
+                    air_e[k, e, l] = tmp[_T_AIR + k, l]
+        x = node_pos.reshape(3, n * nl)
+        v = node_vel.reshape(3, n * nl)
+        u = air_e.reshape(3, ne * nl)
+        t = axis.reshape(3, ne * nl)
+        ls = length.reshape(ne * nl)
+        lr = rate.reshape(ne * nl)
+        te = tension.reshape(ne * nl)
+        ef = end_force.reshape(6, (ne + 1) * nl)
+        for i in range(ne * nl):
+            j = i + nl
+            t[0, i], t[1, i], t[2, i], ls[i], lr[i], te[i] = element_axial(
+                x[0, j] - x[0, i], x[1, j] - x[1, i], x[2, j] - x[2, i], v[0, j] - v[0, i], v[1, j] - v[1, i],
+                v[2, j] - v[2, i], l_u, ea, d, tension_only)
+        for i in range(ne * nl):
+            j = i + nl
+            ef[0, i], ef[1, i], ef[2, i], ef[3, i], ef[4, i], ef[5, i] = element_end_forces(
+                t[0, i], t[1, i], t[2, i], te[i], u[0, i] - 0.5 * (v[0, i] + v[0, j]),
+                u[1, i] - 0.5 * (v[1, i] + v[1, j]), u[2, i] - 0.5 * (v[2, i] + v[2, j]), kd, half_weight)
         # block b (node b + 1; the last is the vehicle, eq 17) is element b's far end and element
         # b + 1's near end (the zero element after the last for the vehicle)
         for b in range(ne):
             jb = _block_vel(b, nf)
             for k in range(3):
                 for l in range(nl):
-                    DY[jb + k, l] = end_force[b, 3 + k, l] + end_force[b + 1, k, l]
+                    DY[jb + k, l] = end_force[3 + k, b, l] + end_force[k, b + 1, l]
         mi = node_mass(n, p)
         for j in range(3 * nf):
             for l in range(nl):
@@ -230,7 +240,7 @@ def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, 
             ax, ay, az = Y[ja, l], Y[ja + 1, l], Y[ja + 2, l]
             if not near:
                 ax = ay = az = 0.0
-            bx, bv = element_jacobian9(active[e, l], length[e, l], axis[e, 0, l], axis[e, 1, l], axis[e, 2, l],
+            bx, bv = element_jacobian9(active[e, l], length[e, l], axis[0, e, l], axis[1, e, l], axis[2, e, l],
                                        Y[jb, l] - ax, Y[jb + 1, l] - ay, Y[jb + 2, l] - az, rate[e, l],
                                        tension[e, l], l_u, ea, d)
             _store9_lane(kx, e, l, bx)
@@ -364,15 +374,16 @@ def _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, R, K, n, todo
 @njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
 def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
     """``integrate._ros2_into`` for every lane, in place: lane l steps from time T[l] by h."""
-    f0, y1, k1, k2, axis, length, rate, tension, geo_tension, active, kx, kv, off, pivots_inv, mult, tmp, _, end_force, todo = ws
+    f0, y1, k1, k2, axis, length, rate, tension, geo_tension, active, kx, kv, off, pivots_inv, mult = ws[:15]
+    todo = ws[18]
     m = Y.shape[0]
     nl = Y.shape[1]
-    rates_lanes(Y, wrench, T, 0.0, p, winds, gusts, lo, n, f0, axis, length, rate, tension, tmp, end_force)
+    rates_lanes(Y, wrench, T, 0.0, p, winds, gusts, lo, n, f0, ws)
     if p[P_TETHER_ON] == 0.0:  # nothing stiff: Heun's rule
         for j in range(m):
             for l in range(nl):
                 y1[j, l] = Y[j, l] + h * f0[j, l]
-        rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, axis, length, rate, tension, tmp, end_force)
+        rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, ws)
         for j in range(m):
             for l in range(nl):
                 Y[j, l] = Y[j, l] + 0.5 * h * (f0[j, l] + k2[j, l])
@@ -408,7 +419,7 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
         _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, off, pivots_inv, mult, todo)
     for l in range(nl):
         todo[l] = True
-    rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, axis, length, rate, tension, tmp, end_force)
+    rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, ws)
     for j in range(m):
         for l in range(nl):
             k2[j, l] -= 2.0 * k1[j, l]
