@@ -5,8 +5,8 @@ on one core, and the cost of an env reset.
 
 The block is 32 envs of the default env (9-node tether) after 30 control steps of random direct
 actions (``TetheredHoverVectorEnv``); every part runs ``REPEATS`` times on the same inputs and
-the best of five is printed, in ns per lane. A physics step is: the attitude loop and rotor
-allocation once, two force evaluations, one axial Jacobian + block factorisation (more when an
+the best of ``RUNS`` is printed, in ns per lane. A physics step is: the attitude loop and rotor
+allocation once, two force evaluations, one axial Jacobian and block factorisation (more when an
 element snaps taut), two block solves, the active-set marks and the projection.
 """
 
@@ -26,7 +26,8 @@ from tmav_gym.physics.params import P_MASS
 from tmav_gym.physics.tether import node_mass
 
 LANES = 32
-REPEATS = 2000
+REPEATS = 500
+RUNS = 20  # the best of many short runs: the machine is shared, and other load only adds time
 
 
 @njit(cache=True)
@@ -64,12 +65,17 @@ def _prepared(Y, p, winds, gusts, n, h):
 
 
 @njit(cache=True)
-def _factorise(Y, p, ws, n, h, reps):
-    todo = ws[18]
+def _jacobian(Y, p, ws, n, reps):
     for _ in range(reps):
-        L._axial_jacobian_lanes(ws[4], ws[5], ws[6], Y, ws[7], ws[9], p, n, ws[10], ws[11], todo)
+        L._axial_jacobian_lanes(ws[4], ws[5], ws[6], Y, ws[7], ws[9], p, n, ws[10], ws[11], ws[18])
+    return ws[10]
+
+
+@njit(cache=True)
+def _factorise(p, ws, n, h, reps):
+    for _ in range(reps):
         L._factorise_lanes(ws[10], ws[11], node_mass(n, p), p[P_MASS], L.GAMMA * h, n - 1, ws[12], ws[13], ws[14],
-                           todo)
+                           ws[18])
     return ws[13]
 
 
@@ -97,7 +103,7 @@ def _step(Y, p, winds, gusts, n, h, reps):
 def _best_ns(fn, *args) -> float:
     fn(*args)
     best = np.inf
-    for _ in range(5):
+    for _ in range(RUNS):
         t0 = time.perf_counter()
         fn(*args)
         best = min(best, time.perf_counter() - t0)
@@ -120,7 +126,8 @@ def main() -> None:
     rows = [
         ("attitude loop + rotor allocation", _best_ns(_attitude, Y, CMD, s.p, REPEATS)),
         ("force evaluation (x2 per step)", _best_ns(_rates, Y, s.p, b.winds, b.gusts, s.n, REPEATS)),
-        ("axial Jacobian + block factorisation", _best_ns(_factorise, Y, s.p, ws, s.n, s.h, REPEATS)),
+        ("axial Jacobian", _best_ns(_jacobian, Y, s.p, ws, s.n, REPEATS)),
+        ("block factorisation", _best_ns(_factorise, s.p, ws, s.n, s.h, REPEATS)),
         ("block solve (x2 per step)", _best_ns(_solve, s.p, ws, s.n, s.h, REPEATS)),
         ("whole ROS2 step (without the attitude loop)", _best_ns(_step, Y, s.p, b.winds, b.gusts, s.n, s.h, REPEATS)),
     ]
