@@ -24,12 +24,19 @@ from .physics.integrate import (
     _step_fixed_inplace,
     _step_substepped_inplace,
     _workspace,
-    tether_state,
 )
 from .physics.lanes import LANE_FASTMATH, lane_workspace, project_lanes, ros2_lanes
 from .physics.params import (
     FASTMATH,
     P_ATT_IDEAL,
+    P_DAMPING,
+    P_EA,
+    P_GRAVITY,
+    P_LINEAR_DENSITY,
+    P_RHO,
+    P_TENSION_ONLY,
+    P_TETHER_CD,
+    P_TETHER_DIAM,
     P_TETHER_LENGTH,
     P_TETHER_ON,
     P_YAW_CMD,
@@ -41,7 +48,9 @@ from .physics.params import (
     state_size,
 )
 from .physics.statics import ground_coil, static_tether
+from .physics.tether import element_axial, element_end_forces
 from .physics.vehicle import _rotation9
+from .physics.wind import _wind_velocity3
 
 INTEGRATOR_FIXED = 0
 INTEGRATOR_ACCURATE = 1
@@ -105,14 +114,55 @@ def baseline_command(state, target, c):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def tether_readout(state, t, p, wind, gusts, n):
-    """(force on the vehicle (3,) N, tension at the vehicle N, tension at the anchor N, nodes (n, 3) m)."""
+def tether_readout_into(state, t, p, wind, gusts, n, nodes_out):
+    """What sensors on the tether read, without allocating: the node positions (m) into
+    ``nodes_out`` (n, 3); returns the force on the vehicle (three scalars, N, world), the tension at
+    the vehicle and at the anchor (N). Only the two end elements are evaluated, with the dynamics'
+    own per-element helpers (eqs 8-13, 16-17)."""
+    nf = n - 2
+    iv = S_NODES + 3 * nf
+    for k in range(3):
+        nodes_out[0, k] = 0.0
+        nodes_out[n - 1, k] = state[S_POS + k]
+        for b in range(nf):
+            nodes_out[b + 1, k] = state[S_NODES + 3 * b + k]
     if p[P_TETHER_ON] == 0.0:
-        nodes = np.zeros((n, 3))
-        nodes[n - 1] = state[S_POS:S_POS + 3]
-        return np.zeros(3), 0.0, 0.0, nodes
-    nodes, _, _, _, _, tension, force = tether_state(state, t, p, wind, gusts, n)
-    return force[n - 1].copy(), max(tension[n - 2], 0.0), max(tension[0], 0.0), nodes
+        return 0.0, 0.0, 0.0, 0.0, 0.0
+    ne = n - 1
+    l_u = p[P_TETHER_LENGTH] / ne
+    ea, d = p[P_EA], p[P_DAMPING]
+    tension_only = p[P_TENSION_ONLY] != 0.0
+    # the anchor's element: from O (at rest) to node 1 (the vehicle when n = 2)
+    j1 = iv if nf > 0 else S_VEL
+    _, _, _, _, _, t_anchor = element_axial(nodes_out[1, 0], nodes_out[1, 1], nodes_out[1, 2], state[j1],
+                                            state[j1 + 1], state[j1 + 2], l_u, ea, d, tension_only)
+    # the vehicle's element: from node n - 2 (the anchor when n = 2) to the vehicle
+    va0 = va1 = va2 = 0.0
+    if nf > 0:
+        ja = iv + 3 * (nf - 1)
+        va0, va1, va2 = state[ja], state[ja + 1], state[ja + 2]
+    vb0, vb1, vb2 = state[S_VEL], state[S_VEL + 1], state[S_VEL + 2]
+    a = nodes_out[n - 2]
+    t0, t1, t2, _, _, t_vehicle = element_axial(
+        nodes_out[n - 1, 0] - a[0], nodes_out[n - 1, 1] - a[1], nodes_out[n - 1, 2] - a[2], vb0 - va0, vb1 - va1,
+        vb2 - va2, l_u, ea, d, tension_only)
+    air0, air1, air2 = _wind_velocity3(t, wind, gusts)
+    kd = 0.5 * p[P_RHO] * p[P_TETHER_CD] * p[P_TETHER_DIAM] * l_u
+    half_weight = 0.5 * p[P_LINEAR_DENSITY] * l_u * p[P_GRAVITY]
+    _, _, _, f0, f1, f2 = element_end_forces(t0, t1, t2, t_vehicle, air0 - 0.5 * (va0 + vb0),
+                                             air1 - 0.5 * (va1 + vb1), air2 - 0.5 * (va2 + vb2), kd, half_weight)
+    return f0, f1, f2, max(t_vehicle, 0.0), max(t_anchor, 0.0)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def tether_readout(state, t, p, wind, gusts, n):
+    """``tether_readout_into`` as (force on the vehicle (3,) N, tension at the vehicle N, tension at
+    the anchor N, nodes (n, 3) m)."""
+    nodes = np.empty((n, 3))
+    f0, f1, f2, tension, anchor = tether_readout_into(state, t, p, wind, gusts, n, nodes)
+    force = np.empty(3)
+    force[0], force[1], force[2] = f0, f1, f2
+    return force, tension, anchor, nodes
 
 
 @njit(cache=True, fastmath=FASTMATH)

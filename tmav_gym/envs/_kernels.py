@@ -161,10 +161,8 @@ def observe_one(state, prev_state, t, p, c, wind, gusts, n, target, action, prev
     """
     finite = _all_finite(state)
     y = state if finite else prev_state
-    force, tension, anchor, nodes = sim.tether_readout(y, t, p, wind, gusts, n)
-    for i in range(n):
-        for k in range(3):
-            nodes_out[i, k] = nodes[i, k]
+    force = np.empty(3)
+    force[0], force[1], force[2], tension, anchor = sim.tether_readout_into(y, t, p, wind, gusts, n, nodes_out)
     q = y[S_QUAT:S_QUAT + 4]
     R = rotation_matrix(q)
     air = wind_velocity(t, wind, gusts)
