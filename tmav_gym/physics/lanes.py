@@ -170,10 +170,11 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws):
                 for l in range(nl):
                     DY[jb + k, l] = end_force[3 + k, b, l] + end_force[k, b + 1, l]
         mi = node_mass(n, p)
-        for j in range(3 * nf):
-            for l in range(nl):
-                DY[S_NODES + j, l] = Y[iv + j, l]
-                DY[iv + j, l] /= mi
+        Yf = Y.reshape(Y.shape[0] * nl)
+        DYf = DY.reshape(Y.shape[0] * nl)
+        for i in range(3 * nf * nl):  # rows S_NODES.. and iv.. as one run each
+            DYf[S_NODES * nl + i] = Yf[iv * nl + i]
+            DYf[iv * nl + i] /= mi
     for l in range(nl):
         for k in range(3):
             DY[S_POS + k, l] = Y[S_VEL + k, l]
@@ -403,16 +404,17 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
         todo[l] = True
     _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo)
     _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, off, pivots_inv, mult, todo)
-    for j in range(m):
-        for l in range(nl):
-            k1[j, l] = f0[j, l]
+    # whole-state updates as one loop over m W entries (one loop per state row costs a loop set-up
+    # per row, which is most of the time of a block of one lane)
+    size = m * nl
+    Yf, f0f, y1f, k1f, k2f = Y.reshape(size), f0.reshape(size), y1.reshape(size), k1.reshape(size), k2.reshape(size)
+    for i in range(size):
+        k1f[i] = f0f[i]
     # the stage solve again in the lanes whose implicit set grew at the stage (three solves at most)
     for _ in range(3):
         _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, f0, k1, n, todo)
-        for j in range(m):
-            for l in range(nl):
-                if todo[l]:
-                    y1[j, l] = Y[j, l] + h * k1[j, l]
+        for i in range(size):  # the lanes not in todo get their y1 again: their k1 did not change
+            y1f[i] = Yf[i] + h * k1f[i]
         if _mark_stretched_lanes(y1, y1, 0.0, False, n, p, active, todo) == 0:
             break
         _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo)
@@ -420,13 +422,11 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
     for l in range(nl):
         todo[l] = True
     rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, ws)
-    for j in range(m):
-        for l in range(nl):
-            k2[j, l] -= 2.0 * k1[j, l]
+    for i in range(size):
+        k2f[i] -= 2.0 * k1f[i]
     _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, k2, k2, n, todo)
-    for j in range(m):
-        for l in range(nl):
-            Y[j, l] = Y[j, l] + h * (1.5 * k1[j, l] + 0.5 * k2[j, l])
+    for i in range(size):
+        Yf[i] = Yf[i] + h * (1.5 * k1f[i] + 0.5 * k2f[i])
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
