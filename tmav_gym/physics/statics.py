@@ -322,7 +322,9 @@ def static_tether(top, params: np.ndarray, n_nodes: int) -> np.ndarray:
 
     The first of catenary, drape (or hanging strands without a ground), touchdown that is an
     equilibrium (unbalanced force below ``RESIDUAL_TOL``); failing all, the candidate with the
-    smallest unbalanced force. With the ground on, no node is below z = 0.
+    smallest unbalanced force. With the ground on, no node is below z = 0. When the catenary's first
+    Newton start stalls, a hanging equilibrium with no node on the ground is taken before its
+    restarts are tried: it is then the only equilibrium (a test checks the restarts find none).
     """
     p = params
     top = np.asarray(top, dtype=np.float64)
