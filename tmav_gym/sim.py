@@ -142,10 +142,9 @@ def tether_readout_into(state, t, p, wind, gusts, n, nodes_out):
         ja = iv + 3 * (nf - 1)
         va0, va1, va2 = state[ja], state[ja + 1], state[ja + 2]
     vb0, vb1, vb2 = state[S_VEL], state[S_VEL + 1], state[S_VEL + 2]
-    a = nodes_out[n - 2]
     t0, t1, t2, _, _, t_vehicle = element_axial(
-        nodes_out[n - 1, 0] - a[0], nodes_out[n - 1, 1] - a[1], nodes_out[n - 1, 2] - a[2], vb0 - va0, vb1 - va1,
-        vb2 - va2, l_u, ea, d, tension_only)
+        nodes_out[n - 1, 0] - nodes_out[n - 2, 0], nodes_out[n - 1, 1] - nodes_out[n - 2, 1],
+        nodes_out[n - 1, 2] - nodes_out[n - 2, 2], vb0 - va0, vb1 - va1, vb2 - va2, l_u, ea, d, tension_only)
     air0, air1, air2 = _wind_velocity3(t, wind, gusts)
     kd = 0.5 * p[P_RHO] * p[P_TETHER_CD] * p[P_TETHER_DIAM] * l_u
     half_weight = 0.5 * p[P_LINEAR_DENSITY] * l_u * p[P_GRAVITY]

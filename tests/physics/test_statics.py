@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from tmav_gym import sim
+from tmav_gym.physics import statics
 from tmav_gym.physics.statics import static_tether
 from tmav_gym.config import SimConfig
 from tmav_gym.physics import params as P
@@ -245,12 +246,10 @@ def test_a_hanging_equilibrium_off_the_ground_leaves_no_stretched_one(ground):
     """``static_tether`` returns a hanging shape (a slack element, no node on the ground) without the
     fully stretched chain's Newton restarts; that is only right if the restarts cannot find an
     equilibrium there too. Checked on starts around the hover target, where resets need it."""
-    from tmav_gym.physics import statics
-
     n_nodes = 9
     p = SimConfig().replace(tether={"n_nodes": n_nodes, "ground": ground}).params_array()
     ne = n_nodes - 1
-    w = 0.028 * (L / ne) * 9.796
+    w = 0.028 * (L / ne) * 9.796  # N, a node's weight, in static_tether's order of operations
     rng = np.random.default_rng(3)
     tops = np.array([0.0, 0.0, 10.0]) + rng.uniform(-1.0, 1.0, (300, 3)) * [1.0, 1.0, 1.5]
     tops[:100, :2] *= 0.05  # near vertical

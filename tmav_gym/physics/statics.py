@@ -334,7 +334,6 @@ def static_tether(top, params: np.ndarray, n_nodes: int) -> np.ndarray:
     w = p[P_LINEAR_DENSITY] * l_u * p[P_GRAVITY]
     ea = p[P_EA]
     ground = p[P_GROUND_ON] != 0.0
-
     tension_only = p[P_TENSION_ONLY] != 0.0
 
     def catenary(restarts):
@@ -348,7 +347,6 @@ def static_tether(top, params: np.ndarray, n_nodes: int) -> np.ndarray:
         return nodes, (math.inf if nodes is None else static_residual(nodes, top, L, w, ea, ground))
 
     converged, best, best_res = catenary(False)
-    drape = None
     if not converged:
         drape, drape_res = hanging()
         if drape_res < RESIDUAL_TOL and tension_only and (not ground or drape[:, 2].min() > 0.0):
