@@ -60,30 +60,29 @@ def _prepared(Y, p, winds, gusts, n, h):
     wrench[0] = 60.0
     L.rates_lanes(Y, wrench, np.zeros(Y.shape[1]), 0.0, p, winds, gusts, 0, n, ws[0], ws)
     ws[9][:] = True
-    ws[18][:] = True
+    ws[16][:] = True
     return ws
 
 
 @njit(cache=True)
 def _jacobian(Y, p, ws, n, reps):
     for _ in range(reps):
-        L._axial_jacobian_lanes(ws[4], ws[5], ws[6], Y, ws[7], ws[9], p, n, ws[10], ws[11], ws[18])
+        L._axial_jacobian_lanes(ws[4], ws[5], ws[6], Y, ws[7], ws[9], p, n, ws[10], ws[11], ws[16])
     return ws[10]
 
 
 @njit(cache=True)
 def _factorise(p, ws, n, h, reps):
     for _ in range(reps):
-        L._factorise_lanes(ws[10], ws[11], node_mass(n, p), p[P_MASS], L.GAMMA * h, n - 1, ws[12], ws[13], ws[14],
-                           ws[18])
-    return ws[13]
+        L._factorise_all(ws[10], ws[11], node_mass(n, p), p[P_MASS], L.GAMMA * h, n - 1, ws[12], ws[16])
+    return ws[12]
 
 
 @njit(cache=True)
 def _solve(p, ws, n, h, reps):
     for _ in range(reps):
-        L._solve_lanes(ws[13], ws[14], ws[12], ws[10], node_mass(n, p), p[P_MASS], L.GAMMA * h, ws[0], ws[2], n,
-                       ws[18])
+        ws[2][:] = ws[0]
+        L._solve_all(ws[10], ws[12], node_mass(n, p), p[P_MASS], L.GAMMA * h, ws[2], ws[20], n, ws[16])
     return ws[2]
 
 

@@ -25,7 +25,13 @@ from .physics.integrate import (
     _step_substepped_inplace,
     _workspace,
 )
-from .physics.lanes import LANE_FASTMATH, lane_workspace, project_lanes, ros2_lanes
+from .physics.lanes import (
+    BLOCK_LANES,
+    LANE_FASTMATH,
+    lane_workspace,
+    project_lanes,
+    ros2_lanes,
+)
 from .physics.params import (
     FASTMATH,
     P_ATT_IDEAL,
@@ -54,7 +60,7 @@ from .physics.wind import _wind_velocity3
 
 INTEGRATOR_FIXED = 0
 INTEGRATOR_ACCURATE = 1
-BLOCK_LANES = 32  # at most this many simulations per block (one parallel iteration) of a batch
+# BLOCK_LANES (from physics.lanes): at most this many simulations per block (one parallel iteration) of a batch
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
@@ -277,7 +283,7 @@ def advance_block(states, thrust_cmds, times, lo, hi, h, n_substeps, p, c, winds
     w = hi - lo
     m = states.shape[1]
     ws = lane_workspace(n, m, w)
-    wrench = ws[16]
+    wrench = ws[14]
     Y = np.empty((m, w))
     CMD = np.empty((3, w))
     ATT = np.empty((10, w))

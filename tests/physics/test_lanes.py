@@ -15,7 +15,7 @@ from tmav_gym.physics import params as P
 from tmav_gym.physics.tether import atan2_nonneg
 from tmav_gym.scenarios import kernel_settings
 
-N = 24
+N = 40  # more than a full block (sim.BLOCK_LANES), so that both the fixed-width and the general kernels run
 
 
 def _batch(cfg: SimConfig, seed: int = 3):
@@ -55,7 +55,7 @@ def test_a_simulation_gets_the_same_bits_in_any_block():
     winds[:, P.W_GUST_DT] = 0.05
     whole = np.empty_like(states)
     sim.advance_block(states, cmds, times, 0, N, h, 10, p, c, winds, gusts, n, code, sub, whole)
-    for lo, hi in [(0, 1), (5, 6), (N - 1, N), (3, 10), (7, N)]:
+    for lo, hi in [(0, 1), (5, 6), (N - 1, N), (3, 10), (7, N), (0, sim.BLOCK_LANES), (N - sim.BLOCK_LANES, N)]:
         part = np.full_like(states, np.nan)
         sim.advance_block(states, cmds, times, lo, hi, h, 10, p, c, winds, gusts, n, code, sub, part)
         assert np.array_equal(part[lo:hi], whole[lo:hi]), (lo, hi)

@@ -49,6 +49,21 @@ from .wind import _wind_velocity3
 # block it sits in (the single env is a block of one; the split into blocks follows the thread count).
 LANE_FASTMATH = {"nsz", "arcp", "afn"}
 
+# The lanes of a full block of a batch (``sim.n_blocks``). The factorisation and the solves are also
+# compiled for this width and for one lane (the single env) as compile-time constants: a tuple's
+# length is one, so these tuples select those compilations. With the width known, the addresses of
+# a lane loop differ by constants and LLVM vectorises it without run-time alias checks.
+BLOCK_LANES = 32
+_WIDTH_BLOCK = (0,) * BLOCK_LANES
+_WIDTH_ONE = (0,)
+
+# rows of a block of the factor stack (ne + 1, N_FACTOR_ROWS, W)
+F_OFF = 0  # 9, the block's off-diagonal -gh Kv - gh^2 Kx of its element, negated
+F_MULT = 9  # 9, the elimination multiplier
+F_PIV = 18  # 9, the inverse of the pivot block
+N_FACTOR_ROWS = 27
+_ZERO9 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
 # rows of the per-lane scratch ``tmp``
 
 _T_AIR = 0  # 3, air velocity (m/s)
@@ -76,9 +91,7 @@ def lane_workspace(n, m, w):
         np.empty((ne, w), dtype=np.bool_),  # active
         np.zeros((ne + 1, 9, w)),  # kx
         np.zeros((ne + 1, 9, w)),  # kv
-        np.zeros((ne + 1, 9, w)),  # off
-        np.zeros((ne + 1, 9, w)),  # pivots_inv
-        np.zeros((ne + 1, 9, w)),  # mult
+        np.zeros((ne + 1, N_FACTOR_ROWS, w)),  # factors: off-diagonal, multiplier and pivot inverse per block
         np.empty((N_TMP, w)),  # tmp
         np.empty((4, w)),  # wrench
         np.zeros((6, ne + 1, w)),  # element end forces: on its near node (3), on its far node (3)
@@ -86,6 +99,7 @@ def lane_workspace(n, m, w):
         np.zeros((3, n, w)),  # node positions: the anchor (zero), interior nodes, the vehicle
         np.zeros((3, n, w)),  # node velocities, the same
         np.empty((3, ne, w)),  # air velocity at each element
+        np.empty((6 * ne + 12, w)),  # the solve buffer of ``_solve_fixed``
     )
 
 
@@ -94,8 +108,8 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws):
     """``integrate.rates_into`` for every lane: F(Y) into DY under the held wrenches (4, W), lane l at
     time T[l] + dt in the wind ``winds[lo + l]``, ``gusts[lo + l]``; scratch and the per-element
     results (axis, length, rate, tension) in the workspace ``ws`` (``lane_workspace``)."""
-    axis, length, rate, tension, tmp, end_force, node_pos, node_vel, air_e = (ws[4], ws[5], ws[6], ws[7], ws[15],
-                                                                             ws[17], ws[19], ws[20], ws[21])
+    axis, length, rate, tension, tmp, end_force, node_pos, node_vel, air_e = (ws[4], ws[5], ws[6], ws[7], ws[13],
+                                                                             ws[15], ws[17], ws[18], ws[19])
     nl = Y.shape[1]
     m_v = p[P_MASS]
     g = p[P_GRAVITY]
@@ -244,42 +258,83 @@ def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, 
             bx, bv = element_jacobian9(active[e, l], length[e, l], axis[0, e, l], axis[1, e, l], axis[2, e, l],
                                        Y[jb, l] - ax, Y[jb + 1, l] - ay, Y[jb + 2, l] - az, rate[e, l],
                                        tension[e, l], l_u, ea, d)
-            _store9_lane(kx, e, l, bx)
-            _store9_lane(kv, e, l, bv)
+            _store9_lane(kx, e, 0, l, bx)
+            _store9_lane(kv, e, 0, l, bv)
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
-def _load9(a, b, l):
-    """Block b of lane l of a (nb, 9, W) stack as a row-major 9-tuple."""
-    return (a[b, 0, l], a[b, 1, l], a[b, 2, l], a[b, 3, l], a[b, 4, l], a[b, 5, l], a[b, 6, l], a[b, 7, l],
-            a[b, 8, l])
+def _load9(a, b, r, l):
+    """Rows r..r+8 of block b, lane l, of a (nb, rows, W) stack as a row-major 9-tuple."""
+    return (a[b, r, l], a[b, r + 1, l], a[b, r + 2, l], a[b, r + 3, l], a[b, r + 4, l], a[b, r + 5, l],
+            a[b, r + 6, l], a[b, r + 7, l], a[b, r + 8, l])
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
-def _store9_lane(out, b, l, v):
-    """out[b, :, l] = the 9-tuple v (written out: a tuple indexed by a loop variable is slow in numba)."""
-    out[b, 0, l], out[b, 1, l], out[b, 2, l] = v[0], v[1], v[2]
-    out[b, 3, l], out[b, 4, l], out[b, 5, l] = v[3], v[4], v[5]
-    out[b, 6, l], out[b, 7, l], out[b, 8, l] = v[6], v[7], v[8]
+def _store9_lane(out, b, r, l, v):
+    """out[b, r:r+9, l] = the 9-tuple v (written out: a tuple indexed by a loop variable is slow in numba)."""
+    out[b, r, l], out[b, r + 1, l], out[b, r + 2, l] = v[0], v[1], v[2]
+    out[b, r + 3, l], out[b, r + 4, l], out[b, r + 5, l] = v[3], v[4], v[5]
+    out[b, r + 6, l], out[b, r + 7, l], out[b, r + 8, l] = v[6], v[7], v[8]
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
-def _stiffness9(kx, kv, e, l, gh, gh2):
-    """Element e's block -gh Kv - gh^2 Kx (lane l), as in ``integrate._stiffness_block``."""
-    x = _load9(kx, e, l)
-    v = _load9(kv, e, l)
+def _at(row, l, width):
+    """Flat index of (row, lane l) in a C-ordered (rows, W) array of compile-time width ``len(width)``.
+    Unsigned, so numba adds no negative-index wrap-around: that select would hide the affine address
+    from LLVM, which then wants run-time alias checks (too many of them) instead of vectorising."""
+    return np.uint64(row * len(width) + l)
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+def _load9_flat(a, row, l, width):
+    """Rows row..row+8, lane l, of a flat (rows, W) array as a 9-tuple (``_load9`` at a fixed width)."""
+    return (a[_at(row, l, width)], a[_at(row + 1, l, width)], a[_at(row + 2, l, width)], a[_at(row + 3, l, width)],
+            a[_at(row + 4, l, width)], a[_at(row + 5, l, width)], a[_at(row + 6, l, width)],
+            a[_at(row + 7, l, width)], a[_at(row + 8, l, width)])
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+def _store9_flat(a, row, l, v, width):
+    """``_store9_lane`` at a fixed width, into a flat (rows, W) array."""
+    a[_at(row, l, width)], a[_at(row + 1, l, width)], a[_at(row + 2, l, width)] = v[0], v[1], v[2]
+    a[_at(row + 3, l, width)], a[_at(row + 4, l, width)], a[_at(row + 5, l, width)] = v[3], v[4], v[5]
+    a[_at(row + 6, l, width)], a[_at(row + 7, l, width)], a[_at(row + 8, l, width)] = v[6], v[7], v[8]
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+def _pivot_block(blk, nxt, mb, piv_above, first):
+    """Block Thomas elimination of one block: element b's stiffness ``blk`` and element b + 1's
+    ``nxt`` (blocks -gh Kv - gh^2 Kx), the node mass mb and the pivot inverse of the block above.
+    Returns (off-diagonal, multiplier, pivot inverse), as in ``integrate._factorise_into``."""
+    d = (mb + blk[0] + nxt[0], blk[1] + nxt[1], blk[2] + nxt[2],
+         blk[3] + nxt[3], mb + blk[4] + nxt[4], blk[5] + nxt[5],
+         blk[6] + nxt[6], blk[7] + nxt[7], mb + blk[8] + nxt[8])
+    o = (-blk[0], -blk[1], -blk[2], -blk[3], -blk[4], -blk[5], -blk[6], -blk[7], -blk[8])
+    if first:  # no block above: no elimination
+        mu = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        t = mu
+    else:
+        mu = _mm9(o, piv_above)
+        t = _mm9(mu, o)
+    piv = _inv9(d[0] - t[0], d[1] - t[1], d[2] - t[2], d[3] - t[3], d[4] - t[4], d[5] - t[5],
+                d[6] - t[6], d[7] - t[7], d[8] - t[8])
+    return o, mu, piv
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+def _stiffness9(x, v, gh, gh2):
+    """An element's block -gh Kv - gh^2 Kx from its 9-tuples Kx, Kv, as in ``integrate._stiffness_block``."""
     return (-gh * v[0] - gh2 * x[0], -gh * v[1] - gh2 * x[1], -gh * v[2] - gh2 * x[2],
             -gh * v[3] - gh2 * x[3], -gh * v[4] - gh2 * x[4], -gh * v[5] - gh2 * x[5],
             -gh * v[6] - gh2 * x[6], -gh * v[7] - gh2 * x[7], -gh * v[8] - gh2 * x[8])
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
-def _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, off, pivots_inv, mult, todo):
+def _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo):
     """``integrate._factorise_into`` for the lanes in ``todo`` (block Thomas, blocks b = 0..nb-1, the
-    last the vehicle of mass m_vehicle, the others of mass m_node)."""
+    last the vehicle of mass m_vehicle, the others of mass m_node), into the stack ``factors``."""
     nl = kx.shape[2]
     gh2 = gh * gh
-    zero9 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     for b in range(nb):
         mb = m_vehicle if b == nb - 1 else m_node
         first = b == 0
@@ -287,22 +342,49 @@ def _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, off, pivots_inv, mult, t
         for l in range(nl):
             if not todo[l]:
                 continue
-            blk = _stiffness9(kx, kv, b, l, gh, gh2)
-            nxt = _stiffness9(kx, kv, b + 1, l, gh, gh2)  # zero after the last element
-            d = (mb + blk[0] + nxt[0], blk[1] + nxt[1], blk[2] + nxt[2],
-                 blk[3] + nxt[3], mb + blk[4] + nxt[4], blk[5] + nxt[5],
-                 blk[6] + nxt[6], blk[7] + nxt[7], mb + blk[8] + nxt[8])
-            o = (-blk[0], -blk[1], -blk[2], -blk[3], -blk[4], -blk[5], -blk[6], -blk[7], -blk[8])
-            mu = _mm9(o, _load9(pivots_inv, bp, l))
-            t = _mm9(mu, o)
-            if first:  # no block above: no elimination
-                mu = zero9
-                t = zero9
-            _store9_lane(off, b, l, o)
-            _store9_lane(mult, b, l, mu)
-            piv = _inv9(d[0] - t[0], d[1] - t[1], d[2] - t[2], d[3] - t[3], d[4] - t[4], d[5] - t[5],
-                        d[6] - t[6], d[7] - t[7], d[8] - t[8])
-            _store9_lane(pivots_inv, b, l, piv)
+            o, mu, piv = _pivot_block(_stiffness9(_load9(kx, b, 0, l), _load9(kv, b, 0, l), gh, gh2),
+                                      _stiffness9(_load9(kx, b + 1, 0, l), _load9(kv, b + 1, 0, l), gh, gh2),
+                                      mb, _load9(factors, bp, F_PIV, l), first)
+            _store9_lane(factors, b, F_OFF, l, o)
+            _store9_lane(factors, b, F_MULT, l, mu)
+            _store9_lane(factors, b, F_PIV, l, piv)
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+def _factor_row_fixed(kx, kv, factors, b, mb, gh, gh2, first, width):
+    for l in range(len(width)):
+        o, mu, piv = _pivot_block(
+            _stiffness9(_load9_flat(kx, 9 * b, l, width), _load9_flat(kv, 9 * b, l, width), gh, gh2),
+            _stiffness9(_load9_flat(kx, 9 * b + 9, l, width), _load9_flat(kv, 9 * b + 9, l, width), gh, gh2),
+            mb, _ZERO9 if first else _load9_flat(factors, N_FACTOR_ROWS * (b - 1) + F_PIV, l, width), first)
+        _store9_flat(factors, N_FACTOR_ROWS * b + F_OFF, l, o, width)
+        _store9_flat(factors, N_FACTOR_ROWS * b + F_MULT, l, mu, width)
+        _store9_flat(factors, N_FACTOR_ROWS * b + F_PIV, l, piv, width)
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+def _factorise_fixed(kx, kv, m_node, m_vehicle, gh, nb, factors, width):
+    """``_factorise_lanes`` for every lane at the compile-time width ``len(width)``, on flat views of
+    the stacks (the first block apart: no block above it)."""
+    gh2 = gh * gh
+    _factor_row_fixed(kx, kv, factors, 0, m_vehicle if nb == 1 else m_node, gh, gh2, True, width)
+    for b in range(1, nb):
+        _factor_row_fixed(kx, kv, factors, b, m_vehicle if b == nb - 1 else m_node, gh, gh2, False, width)
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+def _factorise_all(kx, kv, m_node, m_vehicle, gh, nb, factors, todo):
+    """``_factorise_lanes`` for every lane (``todo`` must be all True): at a fixed width where the
+    block has one (the same arithmetic, so the same bits)."""
+    nl = kx.shape[2]
+    if nl == BLOCK_LANES:
+        _factorise_fixed(kx.reshape(kx.size), kv.reshape(kv.size), m_node, m_vehicle, gh, nb,
+                         factors.reshape(factors.size), _WIDTH_BLOCK)
+    elif nl == 1:
+        _factorise_fixed(kx.reshape(kx.size), kv.reshape(kv.size), m_node, m_vehicle, gh, nb,
+                         factors.reshape(factors.size), _WIDTH_ONE)
+    else:
+        _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo)
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
@@ -322,8 +404,31 @@ def _kx_coupling_lane(kx, e, gh, R, nf, l):
             gh * (kx[e, 6, l] * d0 + kx[e, 7, l] * d1 + kx[e, 8, l] * d2))
 
 
+@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+def _forward_rows(mb, Rv, c, c2, p, mult):
+    """Forward sweep of one block: mb R_v + couplings, minus the multiplier times block b - 1's result."""
+    v0 = mb * Rv[0] + c[0] - c2[0]
+    v1 = mb * Rv[1] + c[1] - c2[1]
+    v2 = mb * Rv[2] + c[2] - c2[2]
+    v0 -= mult[0] * p[0] + mult[1] * p[1] + mult[2] * p[2]
+    v1 -= mult[3] * p[0] + mult[4] * p[1] + mult[5] * p[2]
+    v2 -= mult[6] * p[0] + mult[7] * p[1] + mult[8] * p[2]
+    return v0, v1, v2
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+def _backward_rows(k, x, off, piv):
+    """Back substitution of one block: pivot inverse times (k - off-diagonal of block b + 1 times x)."""
+    a0 = k[0] - (off[0] * x[0] + off[1] * x[1] + off[2] * x[2])
+    a1 = k[1] - (off[3] * x[0] + off[4] * x[1] + off[5] * x[2])
+    a2 = k[2] - (off[6] * x[0] + off[7] * x[1] + off[8] * x[2])
+    return (piv[0] * a0 + piv[1] * a1 + piv[2] * a2,
+            piv[3] * a0 + piv[4] * a1 + piv[5] * a2,
+            piv[6] * a0 + piv[7] * a1 + piv[8] * a2)
+
+
 @njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
-def _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, R, K, n, todo):
+def _solve_lanes(kx, factors, m_node, m_vehicle, gh, R, K, n, todo):
     """``integrate._solve_stage_flat`` for the lanes in ``todo``: translational blocks of R in, of K
     out (K may be R)."""
     nl = R.shape[1]
@@ -337,18 +442,12 @@ def _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, R, K, n, todo
         for l in range(nl):
             if not todo[l]:
                 continue
-            c = _kx_coupling_lane(kx, b, gh, R, nf, l)
-            c2 = _kx_coupling_lane(kx, b + 1, gh, R, nf, l)  # zero after the last element
-            p0, p1, p2 = K[ivp, l], K[ivp + 1, l], K[ivp + 2, l]  # block b - 1, eliminated already
+            p = (K[ivp, l], K[ivp + 1, l], K[ivp + 2, l])  # block b - 1, eliminated already
             if first:
-                p0 = p1 = p2 = 0.0
-            v0 = mb * R[iv, l] + c[0] - c2[0]
-            v1 = mb * R[iv + 1, l] + c[1] - c2[1]
-            v2 = mb * R[iv + 2, l] + c[2] - c2[2]
-            v0 -= mult[b, 0, l] * p0 + mult[b, 1, l] * p1 + mult[b, 2, l] * p2
-            v1 -= mult[b, 3, l] * p0 + mult[b, 4, l] * p1 + mult[b, 5, l] * p2
-            v2 -= mult[b, 6, l] * p0 + mult[b, 7, l] * p1 + mult[b, 8, l] * p2
-            K[iv, l], K[iv + 1, l], K[iv + 2, l] = v0, v1, v2
+                p = (0.0, 0.0, 0.0)
+            K[iv, l], K[iv + 1, l], K[iv + 2, l] = _forward_rows(
+                mb, (R[iv, l], R[iv + 1, l], R[iv + 2, l]), _kx_coupling_lane(kx, b, gh, R, nf, l),
+                _kx_coupling_lane(kx, b + 1, gh, R, nf, l), p, _load9(factors, b, F_MULT, l))
     for b in range(nb - 1, -1, -1):
         iv = _block_vel(b, nf)
         ip = _block_pos(b, nf)
@@ -357,26 +456,130 @@ def _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, R, K, n, todo
         for l in range(nl):
             if not todo[l]:
                 continue
-            x0, x1, x2 = K[ivn, l], K[ivn + 1, l], K[ivn + 2, l]  # block b + 1, solved already
+            x = (K[ivn, l], K[ivn + 1, l], K[ivn + 2, l])  # block b + 1, solved already
             if last:
-                x0 = x1 = x2 = 0.0
-            a0 = K[iv, l] - (off[b + 1, 0, l] * x0 + off[b + 1, 1, l] * x1 + off[b + 1, 2, l] * x2)
-            a1 = K[iv + 1, l] - (off[b + 1, 3, l] * x0 + off[b + 1, 4, l] * x1 + off[b + 1, 5, l] * x2)
-            a2 = K[iv + 2, l] - (off[b + 1, 6, l] * x0 + off[b + 1, 7, l] * x1 + off[b + 1, 8, l] * x2)
-            y0 = pivots_inv[b, 0, l] * a0 + pivots_inv[b, 1, l] * a1 + pivots_inv[b, 2, l] * a2
-            y1 = pivots_inv[b, 3, l] * a0 + pivots_inv[b, 4, l] * a1 + pivots_inv[b, 5, l] * a2
-            y2 = pivots_inv[b, 6, l] * a0 + pivots_inv[b, 7, l] * a1 + pivots_inv[b, 8, l] * a2
+                x = (0.0, 0.0, 0.0)
+            y0, y1, y2 = _backward_rows((K[iv, l], K[iv + 1, l], K[iv + 2, l]), x, _load9(factors, b + 1, F_OFF, l),
+                                        _load9(factors, b, F_PIV, l))
             K[iv, l], K[iv + 1, l], K[iv + 2, l] = y0, y1, y2
             K[ip, l] = R[ip, l] + gh * y0
             K[ip + 1, l] = R[ip + 1, l] + gh * y1
             K[ip + 2, l] = R[ip + 2, l] + gh * y2
 
 
+# The solve at a fixed width works on a gathered copy of the translational rows, ``sb`` (rows, W):
+# six rows per node j = 0..n, position then velocity; node 0 is the anchor (zero), node b + 1 is
+# translational block b, and node n holds the vehicle again (the zero element's span is then exactly
+# zero, as in ``_kx_coupling_lane``). Every address of a block's loop is then the block's row plus a
+# constant, so LLVM sees the distances between them.
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+def _sb_pos(j):
+    """Row of node j's position in the solve buffer (its velocity: 3 rows on)."""
+    return 6 * j
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+def _coupling_fixed(kx, e, gh, sb, l, width):
+    """``_kx_coupling_lane`` in the solve buffer: gh Kx_e (r_{e+1} - r_e), node 0 the anchor."""
+    x = _load9_flat(kx, 9 * e, l, width)
+    r = _sb_pos(e)
+    d0 = sb[_at(r + 6, l, width)] - sb[_at(r, l, width)]
+    d1 = sb[_at(r + 7, l, width)] - sb[_at(r + 1, l, width)]
+    d2 = sb[_at(r + 8, l, width)] - sb[_at(r + 2, l, width)]
+    return (gh * (x[0] * d0 + x[1] * d1 + x[2] * d2),
+            gh * (x[3] * d0 + x[4] * d1 + x[5] * d2),
+            gh * (x[6] * d0 + x[7] * d1 + x[8] * d2))
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+def _forward_fixed(kx, factors, mb, gh, sb, b, nb, first, width):
+    iv = _sb_pos(b + 1) + 3
+    for l in range(len(width)):
+        p = (0.0, 0.0, 0.0)
+        if not first:
+            p = (sb[_at(iv - 6, l, width)], sb[_at(iv - 5, l, width)], sb[_at(iv - 4, l, width)])
+        v = _forward_rows(mb, (sb[_at(iv, l, width)], sb[_at(iv + 1, l, width)], sb[_at(iv + 2, l, width)]),
+                          _coupling_fixed(kx, b, gh, sb, l, width), _coupling_fixed(kx, b + 1, gh, sb, l, width), p,
+                          _load9_flat(factors, N_FACTOR_ROWS * b + F_MULT, l, width))
+        sb[_at(iv, l, width)], sb[_at(iv + 1, l, width)], sb[_at(iv + 2, l, width)] = v
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+def _backward_fixed(factors, gh, sb, b, nb, last, width):
+    ip = _sb_pos(b + 1)
+    iv = ip + 3
+    for l in range(len(width)):
+        x = (0.0, 0.0, 0.0)
+        if not last:
+            x = (sb[_at(iv + 6, l, width)], sb[_at(iv + 7, l, width)], sb[_at(iv + 8, l, width)])
+        y0, y1, y2 = _backward_rows((sb[_at(iv, l, width)], sb[_at(iv + 1, l, width)], sb[_at(iv + 2, l, width)]), x,
+                                    _load9_flat(factors, N_FACTOR_ROWS * (b + 1) + F_OFF, l, width),
+                                    _load9_flat(factors, N_FACTOR_ROWS * b + F_PIV, l, width))
+        sb[_at(iv, l, width)], sb[_at(iv + 1, l, width)], sb[_at(iv + 2, l, width)] = y0, y1, y2
+        sb[_at(ip, l, width)] = sb[_at(ip, l, width)] + gh * y0
+        sb[_at(ip + 1, l, width)] = sb[_at(ip + 1, l, width)] + gh * y1
+        sb[_at(ip + 2, l, width)] = sb[_at(ip + 2, l, width)] + gh * y2
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+def _solve_fixed(kx, factors, m_node, m_vehicle, gh, K, sb, n, width):
+    """``_solve_lanes`` for every lane, K in place (rows (m, W)), at the compile-time width
+    ``len(width)``: the translational rows gathered into the solve buffer ``sb``, solved there
+    (first and last blocks apart), and scattered back."""
+    nl = len(width)
+    nb = n - 1
+    nf = n - 2
+    for k in range(3):
+        for l in range(nl):
+            sb[_at(_sb_pos(0) + k, l, width)] = 0.0  # the anchor
+            sb[_at(_sb_pos(nb) + k, l, width)] = K[S_POS + k, l]
+            sb[_at(_sb_pos(nb) + 3 + k, l, width)] = K[S_VEL + k, l]
+            sb[_at(_sb_pos(nb + 1) + k, l, width)] = K[S_POS + k, l]  # the vehicle again (zero element)
+    for b in range(nf):
+        for k in range(3):
+            for l in range(nl):
+                sb[_at(_sb_pos(b + 1) + k, l, width)] = K[S_NODES + 3 * b + k, l]
+                sb[_at(_sb_pos(b + 1) + 3 + k, l, width)] = K[S_NODES + 3 * nf + 3 * b + k, l]
+    _forward_fixed(kx, factors, m_vehicle if nb == 1 else m_node, gh, sb, 0, nb, True, width)
+    for b in range(1, nb):
+        _forward_fixed(kx, factors, m_vehicle if b == nb - 1 else m_node, gh, sb, b, nb, False, width)
+    _backward_fixed(factors, gh, sb, nb - 1, nb, True, width)
+    for b in range(nb - 2, -1, -1):
+        _backward_fixed(factors, gh, sb, b, nb, False, width)
+    for k in range(3):
+        for l in range(nl):
+            K[S_POS + k, l] = sb[_at(_sb_pos(nb) + k, l, width)]
+            K[S_VEL + k, l] = sb[_at(_sb_pos(nb) + 3 + k, l, width)]
+    for b in range(nf):
+        for k in range(3):
+            for l in range(nl):
+                K[S_NODES + 3 * b + k, l] = sb[_at(_sb_pos(b + 1) + k, l, width)]
+                K[S_NODES + 3 * nf + 3 * b + k, l] = sb[_at(_sb_pos(b + 1) + 3 + k, l, width)]
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+def _solve_all(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo):
+    """``_solve_lanes`` for every lane, K in place (``todo`` must be all True): at a fixed width where
+    the block has one (the same arithmetic, so the same bits)."""
+    nl = K.shape[1]
+    if nl == BLOCK_LANES:
+        _solve_fixed(kx.reshape(kx.size), factors.reshape(factors.size), m_node, m_vehicle, gh, K,
+                     sb.reshape(sb.size), n, _WIDTH_BLOCK)
+    elif nl == 1:
+        _solve_fixed(kx.reshape(kx.size), factors.reshape(factors.size), m_node, m_vehicle, gh, K,
+                     sb.reshape(sb.size), n, _WIDTH_ONE)
+    else:
+        _solve_lanes(kx, factors, m_node, m_vehicle, gh, K, K, n, todo)
+
+
+
 @njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
 def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
     """``integrate._ros2_into`` for every lane, in place: lane l steps from time T[l] by h."""
-    f0, y1, k1, k2, axis, length, rate, tension, geo_tension, active, kx, kv, off, pivots_inv, mult = ws[:15]
-    todo = ws[18]
+    f0, y1, k1, k2, axis, length, rate, tension, geo_tension, active, kx, kv, factors = ws[:13]
+    todo, sb = ws[16], ws[20]
     m = Y.shape[0]
     nl = Y.shape[1]
     rates_lanes(Y, wrench, T, 0.0, p, winds, gusts, lo, n, f0, ws)
@@ -403,7 +606,7 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
     for l in range(nl):
         todo[l] = True
     _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo)
-    _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, off, pivots_inv, mult, todo)
+    _factorise_all(kx, kv, m_node, m_vehicle, gh, ne, factors, todo)
     # whole-state updates as one loop over m W entries (one loop per state row costs a loop set-up
     # per row, which is most of the time of a block of one lane)
     size = m * nl
@@ -411,20 +614,23 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
     for i in range(size):
         k1f[i] = f0f[i]
     # the stage solve again in the lanes whose implicit set grew at the stage (three solves at most)
-    for _ in range(3):
-        _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, f0, k1, n, todo)
+    for it in range(3):
+        if it == 0:  # every lane: k1 (a copy of f0) in place
+            _solve_all(kx, factors, m_node, m_vehicle, gh, k1, sb, n, todo)
+        else:
+            _solve_lanes(kx, factors, m_node, m_vehicle, gh, f0, k1, n, todo)
         for i in range(size):  # the lanes not in todo get their y1 again: their k1 did not change
             y1f[i] = Yf[i] + h * k1f[i]
         if _mark_stretched_lanes(y1, y1, 0.0, False, n, p, active, todo) == 0:
             break
         _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo)
-        _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, off, pivots_inv, mult, todo)
+        _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, factors, todo)
     for l in range(nl):
         todo[l] = True
     rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, ws)
     for i in range(size):
         k2f[i] -= 2.0 * k1f[i]
-    _solve_lanes(pivots_inv, mult, off, kx, m_node, m_vehicle, gh, k2, k2, n, todo)
+    _solve_all(kx, factors, m_node, m_vehicle, gh, k2, sb, n, todo)
     for i in range(size):
         Yf[i] = Yf[i] + h * (1.5 * k1f[i] + 0.5 * k2f[i])
 
