@@ -48,7 +48,7 @@ def _rates(Y, p, winds, gusts, n, reps):
     wrench[0] = 60.0
     t = np.zeros(Y.shape[1])
     for _ in range(reps):
-        L.rates_lanes(Y, wrench, t, 0.0, p, winds, gusts, 0, n, ws[0], ws)
+        L.rates_lanes(Y, wrench, t, 0.0, p, winds, gusts, 0, n, ws[0], ws, Y.shape[1])
     return ws[0]
 
 
@@ -58,7 +58,7 @@ def _prepared(Y, p, winds, gusts, n, h):
     ws = L.lane_workspace(n, Y.shape[0], Y.shape[1])
     wrench = np.zeros((4, Y.shape[1]))
     wrench[0] = 60.0
-    L.rates_lanes(Y, wrench, np.zeros(Y.shape[1]), 0.0, p, winds, gusts, 0, n, ws[0], ws)
+    L.rates_lanes(Y, wrench, np.zeros(Y.shape[1]), 0.0, p, winds, gusts, 0, n, ws[0], ws, Y.shape[1])
     ws[9][:] = True
     ws[16][:] = True
     return ws
@@ -67,7 +67,7 @@ def _prepared(Y, p, winds, gusts, n, h):
 @njit(cache=True)
 def _jacobian(Y, p, ws, n, reps):
     for _ in range(reps):
-        L._axial_jacobian_lanes(ws[4], ws[5], ws[6], Y, ws[7], ws[9], p, n, ws[10], ws[11], ws[16])
+        L._axial_jacobian_lanes(ws[4], ws[5], ws[6], Y, ws[7], ws[9], p, n, ws[10], ws[11], ws[16], Y.shape[1])
     return ws[10]
 
 

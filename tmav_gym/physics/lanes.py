@@ -17,7 +17,8 @@ that grew their set (the mask ``todo``), as each lane would alone.
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from .integrate import GAMMA, _block_pos, _block_vel, _inv9, _mm9
 from .params import (
@@ -56,6 +57,20 @@ LANE_FASTMATH = {"nsz", "arcp", "afn"}
 BLOCK_LANES = 32
 _WIDTH_BLOCK = (0,) * BLOCK_LANES
 _WIDTH_ONE = (0,)
+
+
+def n_lanes(width):
+    """The lane count a ``width`` argument stands for: a tuple's length (a compile-time constant in
+    compiled code) or the int itself (a run-time count)."""
+    return len(width) if isinstance(width, tuple) else int(width)
+
+
+@overload(n_lanes, inline="always")
+def _n_lanes_compiled(width):
+    if isinstance(width, types.BaseTuple):
+        count = len(width)
+        return lambda width: count
+    return lambda width: width
 
 # rows of a block of the factor stack (ne + 1, N_FACTOR_ROWS, W)
 F_OFF = 0  # 9, the block's off-diagonal -gh Kv - gh^2 Kx of its element, negated
@@ -104,13 +119,14 @@ def lane_workspace(n, m, w):
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
-def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws):
+def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width):
     """``integrate.rates_into`` for every lane: F(Y) into DY under the held wrenches (4, W), lane l at
     time T[l] + dt in the wind ``winds[lo + l]``, ``gusts[lo + l]``; scratch and the per-element
-    results (axis, length, rate, tension) in the workspace ``ws`` (``lane_workspace``)."""
+    results (axis, length, rate, tension) in the workspace ``ws`` (``lane_workspace``); ``width``: the
+    lane count, an int or a tuple of that length (``n_lanes``)."""
     axis, length, rate, tension, tmp, end_force, node_pos, node_vel, air_e = (ws[4], ws[5], ws[6], ws[7], ws[13],
                                                                              ws[15], ws[17], ws[18], ws[19])
-    nl = Y.shape[1]
+    nl = n_lanes(width)
     m_v = p[P_MASS]
     g = p[P_GRAVITY]
     for l in range(nl):  # libm sin: a scalar loop of its own
@@ -202,12 +218,12 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws):
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
-def _mark_stretched_lanes(Y, D, h, ahead, n, p, active, todo):
+def _mark_stretched_lanes(Y, D, h, ahead, n, p, active, todo, width):
     """``integrate._mark_stretched`` for the lanes l with ``todo[l]``; then ``todo[l]`` says whether
     lane l newly set any element. Returns how many lanes did."""
     ne = n - 1
     nf = n - 2
-    nl = Y.shape[1]
+    nl = n_lanes(width)
     tension_only = p[P_TENSION_ONLY] != 0.0
     l_u2 = (p[P_TETHER_LENGTH] / ne) ** 2
     grew = np.zeros(nl, dtype=np.bool_)
@@ -238,11 +254,11 @@ def _mark_stretched_lanes(Y, D, h, ahead, n, p, active, todo):
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
-def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, todo):
+def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, todo, width):
     """``integrate._axial_jacobian_state`` for the lanes in ``todo``, into (ne + 1, 9, W) blocks kx, kv."""
     ne = n - 1
     nf = n - 2
-    nl = Y.shape[1]
+    nl = n_lanes(width)
     l_u = p[P_TETHER_LENGTH] / ne
     ea, d = p[P_EA], p[P_DAMPING]
     for e in range(ne):
@@ -577,17 +593,27 @@ def _solve_all(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo):
 
 @njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
 def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
-    """``integrate._ros2_into`` for every lane, in place: lane l steps from time T[l] by h."""
+    """``integrate._ros2_into`` for every lane, in place: lane l steps from time T[l] by h. A block of
+    one lane (the single env) runs every loop at the fixed width one."""
+    if Y.shape[1] == 1:
+        _ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, _WIDTH_ONE)
+    else:
+        _ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, Y.shape[1])
+
+
+@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+def _ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, width):
+    """``ros2_lanes`` with the lane count ``width`` (``n_lanes``)."""
     f0, y1, k1, k2, axis, length, rate, tension, geo_tension, active, kx, kv, factors = ws[:13]
     todo, sb = ws[16], ws[20]
     m = Y.shape[0]
-    nl = Y.shape[1]
-    rates_lanes(Y, wrench, T, 0.0, p, winds, gusts, lo, n, f0, ws)
+    nl = n_lanes(width)
+    rates_lanes(Y, wrench, T, 0.0, p, winds, gusts, lo, n, f0, ws, width)
     if p[P_TETHER_ON] == 0.0:  # nothing stiff: Heun's rule
         for j in range(m):
             for l in range(nl):
                 y1[j, l] = Y[j, l] + h * f0[j, l]
-        rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, ws)
+        rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, ws, width)
         for j in range(m):
             for l in range(nl):
                 Y[j, l] = Y[j, l] + 0.5 * h * (f0[j, l] + k2[j, l])
@@ -602,10 +628,10 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
             geo_tension[e, l] = max(tension[e, l], 0.0)
     for l in range(nl):
         todo[l] = True
-    _mark_stretched_lanes(Y, f0, h, True, n, p, active, todo)
+    _mark_stretched_lanes(Y, f0, h, True, n, p, active, todo, width)
     for l in range(nl):
         todo[l] = True
-    _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo)
+    _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, width)
     _factorise_all(kx, kv, m_node, m_vehicle, gh, ne, factors, todo)
     # whole-state updates as one loop over m W entries (one loop per state row costs a loop set-up
     # per row, which is most of the time of a block of one lane)
@@ -621,13 +647,13 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
             _solve_lanes(kx, factors, m_node, m_vehicle, gh, f0, k1, n, todo)
         for i in range(size):  # the lanes not in todo get their y1 again: their k1 did not change
             y1f[i] = Yf[i] + h * k1f[i]
-        if _mark_stretched_lanes(y1, y1, 0.0, False, n, p, active, todo) == 0:
+        if _mark_stretched_lanes(y1, y1, 0.0, False, n, p, active, todo, width) == 0:
             break
-        _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo)
+        _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, width)
         _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, factors, todo)
     for l in range(nl):
         todo[l] = True
-    rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, ws)
+    rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, ws, width)
     for i in range(size):
         k2f[i] -= 2.0 * k1f[i]
     _solve_all(kx, factors, m_node, m_vehicle, gh, k2, sb, n, todo)
