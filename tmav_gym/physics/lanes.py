@@ -9,6 +9,12 @@ one such chain, which leaves most of the core idle); LLVM vectorises only a few 
 (see the README's speed section). Lanes never interact: simulation l of a block gets the same
 result whatever the other lanes hold.
 
+The block factorisation and the stage solves of a full block (``BLOCK_LANES``) and of a block of
+one lane are also compiled with the lane count fixed (``_factorise_fixed``, ``_solve_fixed``): LLVM
+then vectorises them over the lanes. A block of one lane (the single env) runs the whole step with
+its lane count fixed at one. These are the same expressions in the same order, so every width
+gives the same bits (a test checks it).
+
 The method, the active set of implicit elements and its re-factorisation are exactly those of
 ``integrate._ros2_into`` (see its module docstring); a block repeats the stage solve only in the lanes
 that grew their set (the mask ``todo``), as each lane would alone.
