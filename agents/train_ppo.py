@@ -59,6 +59,10 @@ PPO_DEFAULTS = {
     "max_grad_norm": 0.5,
     "normalize_advantage": True,
     "log_std_init": -1.0,
+    # generalised state-dependent exploration (gSDE): noise that is a function of the state, redrawn
+    # every sde_sample_freq steps (-1: once per rollout), instead of white noise at every step
+    "use_sde": False,
+    "sde_sample_freq": -1,
     "net_arch": [64, 64],
     "device": "cpu",
     # env-steps at the start during which only the value function learns (the policy stays the
@@ -165,7 +169,7 @@ def train(config_path: str, out: str | None = None, timesteps: int | None = None
     # 3. PPO
     ppo_kwargs = {k: hp[k] for k in ("n_steps", "batch_size", "n_epochs", "learning_rate", "gamma", "gae_lambda",
                                      "clip_range", "ent_coef", "vf_coef", "max_grad_norm",
-                                     "normalize_advantage")}
+                                     "normalize_advantage", "use_sde", "sde_sample_freq")}
     policy_kwargs = {"net_arch": list(hp["net_arch"]), "log_std_init": hp["log_std_init"]}
     if resume:
         model = PPO.load(resume, env=norm, device=hp["device"], tensorboard_log=str(out_dir / "tb"))

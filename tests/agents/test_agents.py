@@ -89,14 +89,14 @@ def test_train_config_rejects_unknown_keys(tmp_path):
         load_train_config(cfg)
 
 
-def test_critic_warmup_trains_only_the_value_function(tmp_path):
+def test_critic_warmup_trains_only_the_value_function_also_with_gsde(tmp_path):
     from stable_baselines3 import PPO
 
     cfg = tmp_path / "train_warmup.toml"
     cfg.write_text(
         "[env]\ntethered = false\naction_mode = \"residual\"\n"
         "[ppo]\nnum_envs = 8\nn_steps = 64\nbatch_size = 256\nn_epochs = 2\ncritic_warmup_steps = 1_000_000\n"
-        "normalize_advantage = false\n"
+        "normalize_advantage = false\nuse_sde = true\nsde_sample_freq = 4\n"
         "[run]\neval_every = 100_000\neval_episodes = 2\ncheckpoint_every = 512\n"
     )
     out = train(str(cfg), out=str(tmp_path / "run"), timesteps=2048, progress_bar=False)
@@ -108,4 +108,6 @@ def test_critic_warmup_trains_only_the_value_function(tmp_path):
     for k in actor:
         assert np.array_equal(first[k].numpy(), last[k].numpy()), k
     assert any(not np.array_equal(first[k].numpy(), last[k].numpy()) for k in critic)
-    assert json.loads((out / "record.json").read_text())["ppo"]["normalize_advantage"] is False
+    hp = json.loads((out / "record.json").read_text())["ppo"]
+    assert hp["normalize_advantage"] is False and hp["use_sde"] is True
+    assert PPO.load(ckpts[-1], device="cpu").use_sde  # the gSDE keys reach PPO; its log_std stays frozen too
