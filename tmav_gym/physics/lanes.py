@@ -57,9 +57,10 @@ from .wind import _wind_velocity3
 LANE_FASTMATH = {"nsz", "arcp", "afn"}
 
 # The lanes of a full block of a batch (``sim.n_blocks``). The factorisation and the solves are also
-# compiled for this width and for one lane (the single env) as compile-time constants: a tuple's
-# length is one, so these tuples select those compilations. With the width known, the addresses of
-# a lane loop differ by constants and LLVM vectorises it without run-time alias checks.
+# compiled for this width and for one lane (the single env) as compile-time constants: numba types a
+# tuple with its length, so passing one of these tuples selects that compilation. With the width
+# known, the addresses of a lane loop differ by constants and LLVM vectorises it without run-time
+# alias checks.
 BLOCK_LANES = 32
 _WIDTH_BLOCK = (0,) * BLOCK_LANES
 _WIDTH_ONE = (0,)
@@ -77,6 +78,7 @@ def _n_lanes_compiled(width):
         count = len(width)
         return lambda width: count
     return lambda width: width
+
 
 # rows of a block of the factor stack (ne + 1, N_FACTOR_ROWS, W)
 F_OFF = 0  # 9, the block's off-diagonal -gh Kv - gh^2 Kx of its element, negated
