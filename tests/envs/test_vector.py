@@ -44,6 +44,27 @@ def test_vector_env_i_equals_single_env(warm, kwargs):
     assert pending.any() or True
 
 
+def test_full_blocks_equal_the_single_env_in_the_float64_state(warm):
+    """Two full blocks of lanes (the fixed-width kernels of ``physics.lanes``) against the single env
+    (a block of one lane), in the true float64 state, not only the float32 observation."""
+    from tmav_gym import sim
+
+    N, T, seed = 2 * sim.BLOCK_LANES, 60, 300
+    venv = TetheredHoverVectorEnv(num_envs=N, wind="random")
+    venv.reset(seed=seed)
+    picked = [0, sim.BLOCK_LANES - 1, sim.BLOCK_LANES, N - 1]
+    singles = {i: TetheredHoverEnv(wind="random") for i in picked}
+    for i, e in singles.items():
+        e.reset(seed=seed + i)
+    acts = _actions(N, T, seed=1) / 1.2  # inside the action box: no env ends in 60 steps
+    for k in range(T):
+        _, _, term, trunc, _ = venv.step(acts[k])
+        assert not (term.any() or trunc.any())
+        for i, e in singles.items():
+            e.step(acts[k, i])
+            assert np.array_equal(venv.states[i], e.state), (k, i)
+
+
 def test_next_step_autoreset(warm):
     venv = TetheredHoverVectorEnv(num_envs=2, episode_seconds=0.1, wind="none")
     venv.reset(seed=0)
