@@ -69,6 +69,7 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=100)
     n = ap.parse_args().episodes
     cfg = SimConfig()
+    paper = (cfg.controller.overshoot, cfg.controller.peak_time)  # the paper's design (0.02, 2 s)
     common = {"tethered": False, "wind": "random"}
 
     def paper_env(mp: float, tp: float) -> TetheredHoverVectorEnv:
@@ -76,10 +77,9 @@ def main() -> None:
                                       config={"controller": {"overshoot": mp, "peak_time": tp}}, **common)
 
     direct = TetheredHoverVectorEnv(num_envs=n, action_mode="direct", **common)
-    paper_val = mean_rms(paper_env(0.02, 2.0), VALIDATION_SEED)
+    designs = {d: mean_rms(paper_env(*d), VALIDATION_SEED) for d in DESIGNS}  # the paper's among them
     print(f"free flight, random winds, {n} episodes; mean episode RMS error (m)")
-    print(f"validation seeds: the paper's law (M_p 0.02, t_p 2 s) {paper_val:.4f}")
-    designs = {d: mean_rms(paper_env(*d), VALIDATION_SEED) for d in DESIGNS}
+    print(f"validation seeds: the paper's law (M_p {paper[0]:g}, t_p {paper[1]:g} s) {designs[paper]:.4f}")
     pds = {k: mean_rms(direct, VALIDATION_SEED, pd_law(*k, cfg)) for k in PD_GAINS}
     for (mp, tp), r in designs.items():
         print(f"  paper's law, M_p {mp:<4g} t_p {tp:<3g} s   {r:.4f}")
@@ -87,7 +87,7 @@ def main() -> None:
         print(f"  PD on acceleration, kp {kp:<4g} kd {kd:<3g}  {r:.4f}")
     best_design = min(designs, key=designs.get)
     best_pd = min(pds, key=pds.get)
-    paper_test = mean_rms(paper_env(0.02, 2.0), TEST_SEED)
+    paper_test = mean_rms(paper_env(*paper), TEST_SEED)
     design_test = mean_rms(paper_env(*best_design), TEST_SEED)
     pd_test = mean_rms(direct, TEST_SEED, pd_law(*best_pd, cfg))
     print("test seeds (the episodes of tmav evaluate's random winds), gains chosen on validation:")

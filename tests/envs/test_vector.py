@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import gymnasium as gym
+from tmav_gym import sim
 from tmav_gym.envs import TetheredHoverEnv, TetheredHoverVectorEnv
 
 KW = dict(episode_seconds=0.4, turbulence="light", sensor_noise=True, wind="random")
@@ -47,8 +48,6 @@ def test_vector_env_i_equals_single_env(warm, kwargs):
 def test_full_blocks_equal_the_single_env_in_the_float64_state(warm):
     """Two full blocks of lanes (the fixed-width kernels of ``physics.lanes``) against the single env
     (a block of one lane), in the true float64 state, not only the float32 observation."""
-    from tmav_gym import sim
-
     N, T, seed = 2 * sim.BLOCK_LANES, 60, 300
     venv = TetheredHoverVectorEnv(num_envs=N, wind="random")
     venv.reset(seed=seed)

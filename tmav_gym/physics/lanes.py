@@ -518,7 +518,7 @@ def _coupling_fixed(kx, e, gh, sb, l, width):
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
-def _forward_fixed(kx, factors, mb, gh, sb, b, nb, first, width):
+def _forward_fixed(kx, factors, mb, gh, sb, b, first, width):
     iv = _sb_pos(b + 1) + 3
     for l in range(len(width)):
         p = (0.0, 0.0, 0.0)
@@ -531,7 +531,7 @@ def _forward_fixed(kx, factors, mb, gh, sb, b, nb, first, width):
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
-def _backward_fixed(factors, gh, sb, b, nb, last, width):
+def _backward_fixed(factors, gh, sb, b, last, width):
     ip = _sb_pos(b + 1)
     iv = ip + 3
     for l in range(len(width)):
@@ -566,12 +566,12 @@ def _solve_fixed(kx, factors, m_node, m_vehicle, gh, K, sb, n, width):
             for l in range(nl):
                 sb[_at(_sb_pos(b + 1) + k, l, width)] = K[S_NODES + 3 * b + k, l]
                 sb[_at(_sb_pos(b + 1) + 3 + k, l, width)] = K[S_NODES + 3 * nf + 3 * b + k, l]
-    _forward_fixed(kx, factors, m_vehicle if nb == 1 else m_node, gh, sb, 0, nb, True, width)
+    _forward_fixed(kx, factors, m_vehicle if nb == 1 else m_node, gh, sb, 0, True, width)
     for b in range(1, nb):
-        _forward_fixed(kx, factors, m_vehicle if b == nb - 1 else m_node, gh, sb, b, nb, False, width)
-    _backward_fixed(factors, gh, sb, nb - 1, nb, True, width)
+        _forward_fixed(kx, factors, m_vehicle if b == nb - 1 else m_node, gh, sb, b, False, width)
+    _backward_fixed(factors, gh, sb, nb - 1, True, width)
     for b in range(nb - 2, -1, -1):
-        _backward_fixed(factors, gh, sb, b, nb, False, width)
+        _backward_fixed(factors, gh, sb, b, False, width)
     for k in range(3):
         for l in range(nl):
             K[S_POS + k, l] = sb[_at(_sb_pos(nb) + k, l, width)]
@@ -596,7 +596,6 @@ def _solve_all(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo):
                      sb.reshape(sb.size), n, _WIDTH_ONE)
     else:
         _solve_lanes(kx, factors, m_node, m_vehicle, gh, K, K, n, todo)
-
 
 
 @njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
