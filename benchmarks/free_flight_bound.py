@@ -58,10 +58,10 @@ def axis_model(lag: tuple[float, float] | None) -> tuple[np.ndarray, np.ndarray]
     return m[:k, :k], m[:k, k]
 
 
-def free_and_forced(ad, bd) -> tuple[np.ndarray, np.ndarray]:
+def free_and_forced(ad, bd, horizon: float = HORIZON) -> tuple[np.ndarray, np.ndarray]:
     """The position error's response to the start (``F x0``: rows = steps) and to the inputs
-    (``B u``, lower-triangular Toeplitz) over the horizon."""
-    steps = int(round(HORIZON / CTRL_DT))
+    (``B u``, lower-triangular Toeplitz) over ``horizon`` (s)."""
+    steps = round(horizon / CTRL_DT)
     k = ad.shape[0]
     F = np.empty((steps, k))
     impulse = np.empty(steps)
@@ -90,7 +90,7 @@ def pd_cost(ad, bd, x0, kp, kd, lo, hi) -> float:
     """The same integral under the paper's law u = sat(-k_p e - k_d e_dot)."""
     s = x0.copy()
     total = 0.0
-    for _ in range(int(round(HORIZON / CTRL_DT))):
+    for _ in range(round(HORIZON / CTRL_DT)):
         u = min(max(-kp * s[0] - kd * s[1], lo), hi)
         s = ad @ s + bd * u
         total += CTRL_DT * s[0] ** 2
