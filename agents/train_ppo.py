@@ -170,7 +170,11 @@ def train(config_path: str, out: str | None = None, timesteps: int | None = None
     ppo_kwargs = {k: hp[k] for k in ("n_steps", "batch_size", "n_epochs", "learning_rate", "gamma", "gae_lambda",
                                      "clip_range", "ent_coef", "vf_coef", "max_grad_norm",
                                      "normalize_advantage", "use_sde", "sde_sample_freq")}
-    policy_kwargs = {"net_arch": list(hp["net_arch"]), "log_std_init": hp["log_std_init"]}
+    # net_arch: a list gives the policy and the value function the same hidden layers; a table
+    # {pi = [...], vf = [...]} gives each its own ([] = linear in the normalised observation)
+    arch = hp["net_arch"]
+    net_arch = {k: list(v) for k, v in arch.items()} if isinstance(arch, dict) else list(arch)
+    policy_kwargs = {"net_arch": net_arch, "log_std_init": hp["log_std_init"]}
     if resume:
         model = PPO.load(resume, env=norm, device=hp["device"], tensorboard_log=str(out_dir / "tb"))
     else:

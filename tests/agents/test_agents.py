@@ -111,3 +111,21 @@ def test_critic_warmup_trains_only_the_value_function_also_with_gsde(tmp_path):
     hp = json.loads((out / "record.json").read_text())["ppo"]
     assert hp["normalize_advantage"] is False and hp["use_sde"] is True
     assert PPO.load(ckpts[-1], device="cpu").use_sde  # the gSDE keys reach PPO; its log_std stays frozen too
+
+
+def test_a_net_arch_table_gives_the_policy_and_the_value_function_their_own_layers(tmp_path):
+    from stable_baselines3 import PPO
+    from torch import nn
+
+    cfg = tmp_path / "train_linear.toml"
+    cfg.write_text(
+        "[env]\ntethered = false\naction_mode = \"residual\"\n"
+        "[ppo]\nnum_envs = 4\nn_steps = 32\nbatch_size = 64\nn_epochs = 1\nnet_arch = { pi = [], vf = [16, 8] }\n"
+        "[run]\neval_every = 100_000\neval_episodes = 2\ncheckpoint_every = 100_000\n"
+    )
+    out = train(str(cfg), out=str(tmp_path / "run"), timesteps=128, progress_bar=False)
+    policy = PPO.load(out / "model.zip", device="cpu").policy
+    hidden = [[m.out_features for m in net if isinstance(m, nn.Linear)]
+              for net in (policy.mlp_extractor.policy_net, policy.mlp_extractor.value_net)]
+    assert hidden == [[], [16, 8]]
+    assert policy.action_net.in_features == 24  # linear in the (normalised) observation
