@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
-from typing import Sequence
+from collections.abc import Sequence
+from pathlib import Path
 
 # subcommand -> (module, function, what it does). Each function gets the list of the remaining
 # command-line strings (everything after the subcommand) and returns an exit code or None.
@@ -21,6 +23,31 @@ DELEGATED = {
     "evaluate": ("agents.evaluate", "cli", "evaluate agents against the paper's controller"),
     "replay": ("agents.replay", "cli", "replay episodes in Rerun"),
 }
+
+
+# subcommand -> the kernel it runs first (source file under tmav_gym, function). numba writes a
+# cache index for it once it has compiled it on this machine; without one, the command is about
+# to compile for minutes, which a first run should say instead of looking hung.
+ENTRY_KERNELS = {"reproduce": ("sim.py", "run_baseline")} | {
+    name: ("envs/_kernels.py", "step_block") for name in ("bench", "train", "evaluate", "replay")}
+FIRST_COMPILE_NOTICE = ("tmav: first run on this machine: numba compiles the simulator's kernels now "
+                        "(a few minutes; later runs load them from its cache)")
+
+
+def kernels_compiled(command: str) -> bool:
+    """Whether numba's cache holds the entry kernel of ``command`` (commands without one: True).
+    Looks where numba caches: ``NUMBA_CACHE_DIR`` when set, else beside the source, else the
+    user-wide cache of a read-only install."""
+    if command not in ENTRY_KERNELS:
+        return True
+    source, function = ENTRY_KERNELS[command]
+    path = Path(__file__).resolve().parent / source
+    pattern = f"{path.stem}.{function}-*.nbi"
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return next(Path(os.environ["NUMBA_CACHE_DIR"]).rglob(pattern), None) is not None
+    user_wide = Path.home() / ".cache" / "numba"
+    return (next((path.parent / "__pycache__").glob(pattern), None) is not None
+            or (user_wide.is_dir() and next(user_wide.rglob(pattern), None) is not None))
 
 
 def _positive_float(text: str) -> float:
@@ -127,6 +154,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and not {"-h", "--help"} & set(argv) and not kernels_compiled(argv[0]):
+        print(FIRST_COMPILE_NOTICE, file=sys.stderr)
     if argv and argv[0] in DELEGATED:
         # everything after a delegated subcommand (options included) belongs to its module
         return _delegate(argv[0], argv[1:])
