@@ -22,7 +22,7 @@ limits) and with the ideal attitude (``attitude="ideal"``: Z_B follows the comma
 model is then the double integrator). The height loop is the tuning benchmark's stiff PD, its
 acceleration clipped to +-3 m/s^2 (the rotors need headroom for the attitude torques); after
 ``WINDOW`` the PD law of the tuning benchmark takes over (the recovery is over by then). About
-5 minutes.
+4 minutes.
 """
 
 from __future__ import annotations
@@ -40,11 +40,11 @@ from tmav_gym.config import SimConfig
 from tmav_gym.envs import TetheredHoverVectorEnv
 
 HORIZON = 1.0  # s, the controller's look-ahead
-TERMINAL_WEIGHT = 5.0  # w_T (s^-1/2): keeps a short horizon from leaving the vehicle moving
+TERMINAL_WEIGHT = 5.0  # w_T, on e_H (m) and e_dot_H (m/s): keeps a short horizon from leaving the vehicle moving
 WINDOW = 2.5  # s of each episode under the predictive law; then kp, kd below
 KP, KD = 9.0, 5.0  # 1/s^2, 1/s: the tuning benchmark's best PD law
 A_Z_LIMIT = 3.0  # m/s^2, |vertical acceleration| the height loop may ask for
-LAMBDAS = (0.3, 0.6, 1.0)  # s^-1/2 ... smoothing weights tried on the validation seeds
+LAMBDAS = (0.1, 0.3, 0.6, 1.0)  # s^2, lambda: a change of command (m/s^2) against position error (m)
 
 
 def prediction(lag: tuple[float, float] | None, smoothing: float) -> tuple[np.ndarray, np.ndarray, int]:
@@ -84,6 +84,7 @@ def mpc_law(cfg: SimConfig, n: int, lag: tuple[float, float] | None, smoothing: 
 
     def thrust(obs: np.ndarray) -> np.ndarray:
         e, v = obs[:, 0:3], obs[:, 3:6]
+        thrust.max_tilt_deg = max(thrust.max_tilt_deg, math.degrees(math.acos(min(1.0, obs[:, 14].min()))))
         a_z = np.clip(-KP_Z * e[:, 2] - KD_Z * v[:, 2], -A_Z_LIMIT, A_Z_LIMIT)
         a_lim = 0.98 * (g + a_z) * tan_phi
         a_xy = -KP * e[:, :2] - KD * v[:, :2]
@@ -104,6 +105,7 @@ def mpc_law(cfg: SimConfig, n: int, lag: tuple[float, float] | None, smoothing: 
         step[0] += 1
         return command
 
+    thrust.max_tilt_deg = 0.0  # the largest body tilt seen (deg; the commands stay within phi_max)
     return thrust
 
 
@@ -121,8 +123,9 @@ def main() -> None:
     print("validation seeds, the vehicle's attitude loop:")
     scores = {}
     for lam in LAMBDAS:
-        scores[lam] = mean_rms(env("direct", "geometric"), VALIDATION_SEED, mpc_law(cfg, n, lag, lam))
-        print(f"  predictive, lambda {lam:<4g} {scores[lam]:.4f}")
+        law = mpc_law(cfg, n, lag, lam)
+        scores[lam] = mean_rms(env("direct", "geometric"), VALIDATION_SEED, law)
+        print(f"  predictive, lambda {lam:<4g} {scores[lam]:.4f}  (largest body tilt {law.max_tilt_deg:.0f} deg)")
     best = min(scores, key=scores.get)
     print(f"test seeds (the episodes of tmav evaluate's random winds), lambda {best:g} chosen on validation:")
     for attitude, model, lam in (("geometric", lag, best), ("ideal", None, 0.0)):
