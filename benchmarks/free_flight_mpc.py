@@ -27,7 +27,6 @@ acceleration clipped to +-3 m/s^2 (the rotors need headroom for the attitude tor
 
 from __future__ import annotations
 
-import argparse
 import math
 
 import numpy as np
@@ -35,7 +34,7 @@ from scipy.optimize import lsq_linear
 
 from agents.train_ppo import TEST_SEED, VALIDATION_SEED
 from benchmarks.free_flight_bound import CTRL_DT, axis_model, free_and_forced
-from benchmarks.free_flight_tuning import KD_Z, KP_Z, mean_rms
+from benchmarks.free_flight_tuning import KD_Z, KP_Z, episodes_argument, mean_rms
 from tmav_gym.config import SimConfig
 from tmav_gym.envs import TetheredHoverVectorEnv
 
@@ -110,9 +109,7 @@ def mpc_law(cfg: SimConfig, n: int, lag: tuple[float, float] | None, smoothing: 
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--episodes", type=int, default=100)
-    n = ap.parse_args().episodes
+    n = episodes_argument(__doc__)
     cfg = SimConfig()
     lag = (cfg.attitude.bandwidth, cfg.attitude.damping_ratio)
 

@@ -64,10 +64,15 @@ def pd_law(kp: float, kd: float, cfg: SimConfig):
     return thrust
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def episodes_argument(doc: str) -> int:
+    """``--episodes N`` (default 100) from the command line of a free-flight benchmark described by ``doc``."""
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
     ap.add_argument("--episodes", type=int, default=100)
-    n = ap.parse_args().episodes
+    return ap.parse_args().episodes
+
+
+def main() -> None:
+    n = episodes_argument(__doc__)
     cfg = SimConfig()
     paper = (cfg.controller.overshoot, cfg.controller.peak_time)  # the paper's design (0.02, 2 s)
     common = {"tethered": False, "wind": "random"}
