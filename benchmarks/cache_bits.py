@@ -6,8 +6,10 @@ Runs one computation in two new processes that share an empty ``NUMBA_CACHE_DIR`
 compiles the kernels (and writes the cache), the second loads them. The computation: 100 control
 steps of a 4-env block (``sim.advance_block``, the lane kernels) and of each env alone
 (``sim.advance``, the one-state kernels), tethered, light turbulence, a held command, from a start
-the first process writes for the second. Prints the largest difference of each result. About 3
-minutes (the first process compiles).
+the first process writes for the second. Prints the largest difference of each result. About 2.5
+minutes (the first process compiles). Both are 0 (``tests/physics/test_cache_bits.py``) since the
+kernels compile without value-changing fast-math flags (``physics.params.FASTMATH``); with them,
+the lane kernels differed by 9.66e-14 and the one-state kernels by 2.92e-13.
 """
 
 from __future__ import annotations
@@ -50,10 +52,11 @@ def compute(inputs: Path, out: Path) -> None:
     np.savez(out, block=block, alone=alone)
 
 
-def main() -> None:
-    if len(sys.argv) == 4 and sys.argv[1] == "--worker":
-        compute(Path(sys.argv[2]), Path(sys.argv[3]))
-        return
+KERNELS = {"block": "sim.advance_block (lane kernels)", "alone": "sim.advance (one-state kernels)"}
+
+
+def largest_differences() -> dict[str, float]:
+    """Largest |freshly compiled - cache-loaded| of each result in ``KERNELS`` (two new processes)."""
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba"))
         inputs = Path(tmp) / "inputs.npz"
@@ -61,12 +64,20 @@ def main() -> None:
         for name in ("compiled", "cached"):
             out = Path(tmp) / f"{name}.npz"
             subprocess.run([sys.executable, "-m", "benchmarks.cache_bits", "--worker", str(inputs), str(out)],
-                           env=env, check=True)
+                           env=env, check=True, cwd=Path(__file__).resolve().parents[1])
             results.append(np.load(out))
         fresh, cached = results
-        print(f"{STEPS} control steps, 4 envs; largest difference, freshly compiled against cache-loaded kernels:")
-        for key, what in (("block", "sim.advance_block (lane kernels)"), ("alone", "sim.advance (one-state kernels)")):
-            print(f"  {what}: {np.abs(fresh[key] - cached[key]).max():.3g}")
+        return {key: float(np.abs(fresh[key] - cached[key]).max()) for key in KERNELS}
+
+
+def main() -> None:
+    if len(sys.argv) == 4 and sys.argv[1] == "--worker":
+        compute(Path(sys.argv[2]), Path(sys.argv[3]))
+        return
+    differences = largest_differences()
+    print(f"{STEPS} control steps, 4 envs; largest difference, freshly compiled against cache-loaded kernels:")
+    for key, what in KERNELS.items():
+        print(f"  {what}: {differences[key]:.3g}")
 
 
 if __name__ == "__main__":

@@ -27,7 +27,6 @@ from .physics.integrate import (
 )
 from .physics.lanes import (
     BLOCK_LANES,
-    LANE_FASTMATH,
     lane_workspace,
     project_lanes,
     ros2_lanes,
@@ -248,7 +247,7 @@ def n_blocks(n_env, n_threads):
     return max(by_size, by_threads)
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _command_attitude_lanes(CMD, p, ATT):
     """Per lane, what the attitude loop needs of a held command, once per control step: its thrust
     (N, row 0) and desired attitude R_d (rows 1-9, row-major)."""
@@ -259,7 +258,7 @@ def _command_attitude_lanes(CMD, p, ATT):
          ATT[9, l]) = _desired_attitude9(t0, t1, t2, p[P_YAW_CMD])
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _attitude_wrench_lanes(Y, CMD, ATT, p, wrench):
     """``_attitude_wrench4`` for every lane of a block (the ideal mode sets each lane's attitude)."""
     nl = Y.shape[1]
@@ -275,7 +274,7 @@ def _attitude_wrench_lanes(Y, CMD, ATT, p, wrench):
         wrench[0, l], wrench[1, l], wrench[2, l], wrench[3, l] = w0, w1, w2, w3
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def advance_block(states, thrust_cmds, times, lo, hi, h, n_substeps, p, c, winds, gusts, n, integrator,
                   accurate_substeps, out):
     """``advance`` for simulations lo..hi-1 of a batch as one block of lanes: rows of ``states`` (N, m),

@@ -28,6 +28,7 @@ from numba.extending import overload
 
 from .integrate import GAMMA, _block_pos, _block_vel, _inv9, _mm9
 from .params import (
+    FASTMATH,
     P_DAMPING,
     P_EA,
     P_GRAVITY,
@@ -49,12 +50,6 @@ from .params import (
 from .tether import element_axial, element_end_forces, element_jacobian9, node_mass
 from .vehicle import _angular_acceleration3, _frame_drag3, _quaternion_rate4
 from .wind import _wind_velocity3
-
-# Fast-math in the lanes without reassociation and without contraction into FMAs: with those two
-# the compiler arranges the vectorised loop and its scalar remainder differently (last-bit
-# differences, seen in tests), and a simulation must get the same bits whichever lane of whichever
-# block it sits in (the single env is a block of one; the split into blocks follows the thread count).
-LANE_FASTMATH = {"nsz", "arcp", "afn"}
 
 # The lanes of a full block of a batch (``sim.n_blocks``). The factorisation and the solves are also
 # compiled for this width and for one lane (the single env) as compile-time constants: numba types a
@@ -94,7 +89,7 @@ _T_FORCE = 3  # 3, thrust + frame drag + weight on the vehicle (N)
 N_TMP = 6
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH)
+@njit(cache=True, fastmath=FASTMATH)
 def lane_workspace(n, m, w):
     """Scratch arrays of one block step: n nodes, state length m, w lanes.
 
@@ -126,7 +121,7 @@ def lane_workspace(n, m, w):
     )
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width):
     """``integrate.rates_into`` for every lane: F(Y) into DY under the held wrenches (4, W), lane l at
     time T[l] + dt in the wind ``winds[lo + l]``, ``gusts[lo + l]``; scratch and the per-element
@@ -225,7 +220,7 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width):
         DY[S_OMEGA, l], DY[S_OMEGA + 1, l], DY[S_OMEGA + 2, l] = dw0, dw1, dw2
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _mark_stretched_lanes(Y, D, h, ahead, n, p, active, todo, width):
     """``integrate._mark_stretched`` for the lanes l with ``todo[l]``; then ``todo[l]`` says whether
     lane l newly set any element. Returns how many lanes did."""
@@ -261,7 +256,7 @@ def _mark_stretched_lanes(Y, D, h, ahead, n, p, active, todo, width):
     return grown
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, todo, width):
     """``integrate._axial_jacobian_state`` for the lanes in ``todo``, into (ne + 1, 9, W) blocks kx, kv."""
     ne = n - 1
@@ -286,14 +281,14 @@ def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, 
             _store9_lane(kv, e, 0, l, bv)
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _load9(a, b, r, l):
     """Rows r..r+8 of block b, lane l, of a (nb, rows, W) stack as a row-major 9-tuple."""
     return (a[b, r, l], a[b, r + 1, l], a[b, r + 2, l], a[b, r + 3, l], a[b, r + 4, l], a[b, r + 5, l],
             a[b, r + 6, l], a[b, r + 7, l], a[b, r + 8, l])
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _store9_lane(out, b, r, l, v):
     """out[b, r:r+9, l] = the 9-tuple v (written out: a tuple indexed by a loop variable is slow in numba)."""
     out[b, r, l], out[b, r + 1, l], out[b, r + 2, l] = v[0], v[1], v[2]
@@ -301,7 +296,7 @@ def _store9_lane(out, b, r, l, v):
     out[b, r + 6, l], out[b, r + 7, l], out[b, r + 8, l] = v[6], v[7], v[8]
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _at(row, l, width):
     """Flat index of (row, lane l) in a C-ordered (rows, W) array of compile-time width ``len(width)``.
     Unsigned, so numba adds no negative-index wrap-around: that select would hide the affine address
@@ -309,7 +304,7 @@ def _at(row, l, width):
     return np.uint64(row * len(width) + l)
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _load9_flat(a, row, l, width):
     """Rows row..row+8, lane l, of a flat (rows, W) array as a 9-tuple (``_load9`` at a fixed width)."""
     return (a[_at(row, l, width)], a[_at(row + 1, l, width)], a[_at(row + 2, l, width)], a[_at(row + 3, l, width)],
@@ -317,7 +312,7 @@ def _load9_flat(a, row, l, width):
             a[_at(row + 7, l, width)], a[_at(row + 8, l, width)])
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _store9_flat(a, row, l, v, width):
     """``_store9_lane`` at a fixed width, into a flat (rows, W) array."""
     a[_at(row, l, width)], a[_at(row + 1, l, width)], a[_at(row + 2, l, width)] = v[0], v[1], v[2]
@@ -325,7 +320,7 @@ def _store9_flat(a, row, l, v, width):
     a[_at(row + 6, l, width)], a[_at(row + 7, l, width)], a[_at(row + 8, l, width)] = v[6], v[7], v[8]
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _pivot_block(blk, nxt, mb, piv_above, first):
     """Block Thomas elimination of one block: element b's stiffness ``blk`` and element b + 1's
     ``nxt`` (blocks -gh Kv - gh^2 Kx), the node mass mb and the pivot inverse of the block above.
@@ -345,7 +340,7 @@ def _pivot_block(blk, nxt, mb, piv_above, first):
     return o, mu, piv
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _stiffness9(x, v, gh, gh2):
     """An element's block -gh Kv - gh^2 Kx from its 9-tuples Kx, Kv, as in ``integrate._stiffness_block``."""
     return (-gh * v[0] - gh2 * x[0], -gh * v[1] - gh2 * x[1], -gh * v[2] - gh2 * x[2],
@@ -353,7 +348,7 @@ def _stiffness9(x, v, gh, gh2):
             -gh * v[6] - gh2 * x[6], -gh * v[7] - gh2 * x[7], -gh * v[8] - gh2 * x[8])
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo):
     """``integrate._factorise_into`` for the lanes in ``todo`` (block Thomas, blocks b = 0..nb-1, the
     last the vehicle of mass m_vehicle, the others of mass m_node), into the stack ``factors``."""
@@ -374,7 +369,7 @@ def _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo):
             _store9_lane(factors, b, F_PIV, l, piv)
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _factor_row_fixed(kx, kv, factors, b, mb, gh, gh2, first, width):
     for l in range(len(width)):
         o, mu, piv = _pivot_block(
@@ -386,7 +381,7 @@ def _factor_row_fixed(kx, kv, factors, b, mb, gh, gh2, first, width):
         _store9_flat(factors, N_FACTOR_ROWS * b + F_PIV, l, piv, width)
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _factorise_fixed(kx, kv, m_node, m_vehicle, gh, nb, factors, width):
     """``_factorise_lanes`` for every lane at the compile-time width ``len(width)``, on flat views of
     the stacks (the first block apart: no block above it)."""
@@ -396,7 +391,7 @@ def _factorise_fixed(kx, kv, m_node, m_vehicle, gh, nb, factors, width):
         _factor_row_fixed(kx, kv, factors, b, m_vehicle if b == nb - 1 else m_node, gh, gh2, False, width)
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _factorise_all(kx, kv, m_node, m_vehicle, gh, nb, factors, todo):
     """``_factorise_lanes`` for every lane (``todo`` must be all True): at a fixed width where the
     block has one (the same arithmetic, so the same bits)."""
@@ -411,7 +406,7 @@ def _factorise_all(kx, kv, m_node, m_vehicle, gh, nb, factors, todo):
         _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo)
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _kx_coupling_lane(kx, e, gh, R, nf, l):
     """``integrate._kx_coupling`` for lane l: gh Kx_e (rx_e - rx_{e-1}) (e may be the zero element)."""
     ip = _block_pos(e, nf)
@@ -428,7 +423,7 @@ def _kx_coupling_lane(kx, e, gh, R, nf, l):
             gh * (kx[e, 6, l] * d0 + kx[e, 7, l] * d1 + kx[e, 8, l] * d2))
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _forward_rows(mb, Rv, c, c2, p, mult):
     """Forward sweep of one block: mb R_v + couplings, minus the multiplier times block b - 1's result."""
     v0 = mb * Rv[0] + c[0] - c2[0]
@@ -440,7 +435,7 @@ def _forward_rows(mb, Rv, c, c2, p, mult):
     return v0, v1, v2
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _backward_rows(k, x, off, piv):
     """Back substitution of one block: pivot inverse times (k - off-diagonal of block b + 1 times x)."""
     a0 = k[0] - (off[0] * x[0] + off[1] * x[1] + off[2] * x[2])
@@ -451,7 +446,7 @@ def _backward_rows(k, x, off, piv):
             piv[6] * a0 + piv[7] * a1 + piv[8] * a2)
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _solve_lanes(kx, factors, m_node, m_vehicle, gh, R, K, n, todo):
     """``integrate._solve_stage_flat`` for the lanes in ``todo``: translational blocks of R in, of K
     out (K may be R)."""
@@ -498,13 +493,13 @@ def _solve_lanes(kx, factors, m_node, m_vehicle, gh, R, K, n, todo):
 # constant, so LLVM sees the distances between them.
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _sb_pos(j):
     """Row of node j's position in the solve buffer (its velocity: 3 rows on)."""
     return 6 * j
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _coupling_fixed(kx, e, gh, sb, l, width):
     """``_kx_coupling_lane`` in the solve buffer: gh Kx_e (r_{e+1} - r_e), node 0 the anchor."""
     x = _load9_flat(kx, 9 * e, l, width)
@@ -517,7 +512,7 @@ def _coupling_fixed(kx, e, gh, sb, l, width):
             gh * (x[6] * d0 + x[7] * d1 + x[8] * d2))
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _forward_fixed(kx, factors, mb, gh, sb, b, first, width):
     iv = _sb_pos(b + 1) + 3
     for l in range(len(width)):
@@ -530,7 +525,7 @@ def _forward_fixed(kx, factors, mb, gh, sb, b, first, width):
         sb[_at(iv, l, width)], sb[_at(iv + 1, l, width)], sb[_at(iv + 2, l, width)] = v
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _backward_fixed(factors, gh, sb, b, last, width):
     ip = _sb_pos(b + 1)
     iv = ip + 3
@@ -547,7 +542,7 @@ def _backward_fixed(factors, gh, sb, b, last, width):
         sb[_at(ip + 2, l, width)] = sb[_at(ip + 2, l, width)] + gh * y2
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _solve_fixed(kx, factors, m_node, m_vehicle, gh, K, sb, n, width):
     """``_solve_lanes`` for every lane, K in place (rows (m, W)), at the compile-time width
     ``len(width)``: the translational rows gathered into the solve buffer ``sb``, solved there
@@ -583,7 +578,7 @@ def _solve_fixed(kx, factors, m_node, m_vehicle, gh, K, sb, n, width):
                 K[S_NODES + 3 * nf + 3 * b + k, l] = sb[_at(_sb_pos(b + 1) + 3 + k, l, width)]
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _solve_all(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo):
     """``_solve_lanes`` for every lane, K in place (``todo`` must be all True): at a fixed width where
     the block has one (the same arithmetic, so the same bits)."""
@@ -598,7 +593,7 @@ def _solve_all(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo):
         _solve_lanes(kx, factors, m_node, m_vehicle, gh, K, K, n, todo)
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
     """``integrate._ros2_into`` for every lane, in place: lane l steps from time T[l] by h. A block of
     one lane (the single env) runs every loop at the fixed width one."""
@@ -608,7 +603,7 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
         _ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, Y.shape[1])
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, width):
     """``ros2_lanes`` with the lane count ``width`` (``n_lanes``)."""
     f0, y1, k1, k2, axis, length, rate, tension, geo_tension, active, kx, kv, factors = ws[:13]
@@ -668,7 +663,7 @@ def _ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, width):
         Yf[i] = Yf[i] + h * (1.5 * k1f[i] + 0.5 * k2f[i])
 
 
-@njit(cache=True, fastmath=LANE_FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def project_lanes(Y, n, p):
     """``integrate.project`` for every lane: unit quaternions and (with the ground on) nothing below z = 0."""
     nl = Y.shape[1]

@@ -73,6 +73,11 @@ def state_size(n_nodes: int) -> int:
     return S_NODES + 6 * (n_nodes - 2)
 
 
-# Fast-math flags for the kernels: reassociation, contraction and fast reciprocals and functions,
-# but never the "no NaN / no inf" assumptions, so non-finite states stay detectable.
-FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+# Fast-math for the kernels: only "no signed zeros". The value-changing flags (reassociation,
+# contraction into FMAs, approximate reciprocals and functions) let LLVM round a callee differently
+# in each caller it is inlined into, so a kernel compiled in this process and the same kernel loaded
+# from numba's cache gave different last bits (``benchmarks/cache_bits.py``); IEEE arithmetic gives
+# the same bits however the kernels were compiled, and in whichever lane of whichever block a
+# simulation sits (reassociation and FMA contraction arrange a vectorised loop and its scalar
+# remainder differently). Never "no NaN / no inf": non-finite states must stay detectable.
+FASTMATH = {"nsz"}
