@@ -66,9 +66,12 @@ PPO_DEFAULTS = {
     "net_arch": [64, 64],
     "device": "cpu",
     # env-steps at the start during which only the value function learns (the policy stays the
-    # initial one: zero residual = the paper's controller), so the first policy updates follow a
-    # fitted critic instead of an untrained one
+    # initial one: a near-zero residual, or exactly the paper's controller with zero_init_action),
+    # so the first policy updates follow a fitted critic instead of an untrained one
     "critic_warmup_steps": 0,
+    # start the policy's mean action at exactly 0 (the action layer's weights and bias zeroed; SB3
+    # starts them small, not zero): in residual mode the initial policy is the paper's controller
+    "zero_init_action": False,
 }
 RUN_DEFAULTS = {"seed": 0, "eval_every": 100_000, "eval_episodes": 64, "checkpoint_every": 250_000, "name": None}
 
@@ -144,6 +147,7 @@ def plot_learning_curve(out: Path, name: str, evaluations: list[dict], baseline_
 
 def train(config_path: str, out: str | None = None, timesteps: int | None = None, resume: str | None = None,
           progress_bar: bool = True, verbose: int = 0) -> Path:
+    import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
     from stable_baselines3.common.vec_env import VecNormalize
@@ -180,6 +184,10 @@ def train(config_path: str, out: str | None = None, timesteps: int | None = None
     else:
         model = PPO("MlpPolicy", norm, policy_kwargs=policy_kwargs, seed=run["seed"], device=hp["device"],
                     tensorboard_log=str(out_dir / "tb"), verbose=verbose, **ppo_kwargs)
+        if hp["zero_init_action"]:
+            with torch.no_grad():
+                model.policy.action_net.weight.zero_()
+                model.policy.action_net.bias.zero_()
 
     # 4. callbacks: evaluation on validation seeds (logged and kept), checkpoints with normalisation
     evaluations: list[dict] = []

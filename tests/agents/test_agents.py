@@ -129,3 +129,26 @@ def test_a_net_arch_table_gives_the_policy_and_the_value_function_their_own_laye
               for net in (policy.mlp_extractor.policy_net, policy.mlp_extractor.value_net)]
     assert hidden == [[], [16, 8]]
     assert policy.action_net.in_features == 24  # linear in the (normalised) observation
+
+
+def test_zero_init_action_starts_the_residual_policy_at_the_papers_controller(tmp_path):
+    from stable_baselines3 import PPO
+
+    cfg = tmp_path / "train_zero.toml"
+    cfg.write_text(
+        "[env]\ntethered = false\naction_mode = \"residual\"\n"
+        "[ppo]\nnum_envs = 4\nn_steps = 32\nbatch_size = 64\nn_epochs = 1\nnet_arch = { pi = [], vf = [16] }\n"
+        "zero_init_action = true\ncritic_warmup_steps = 1_000\n"
+        "[run]\neval_every = 100_000\neval_episodes = 2\ncheckpoint_every = 100_000\n"
+    )
+    # the policy is frozen during the critic warm-up, so after training it is still the initial one
+    out = train(str(cfg), out=str(tmp_path / "run"), timesteps=128, progress_bar=False)
+    policy = PPO.load(out / "model.zip", device="cpu").policy
+    obs = np.random.default_rng(0).normal(size=(8, 24)).astype(np.float32)
+    action, _ = policy.predict(obs, deterministic=True)
+    assert np.array_equal(action, np.zeros((8, 3), dtype=np.float32))
+    # without the option SB3's small initial weights give a non-zero residual
+    cfg.write_text(cfg.read_text().replace("zero_init_action = true\n", ""))
+    out = train(str(cfg), out=str(tmp_path / "run2"), timesteps=128, progress_bar=False)
+    action, _ = PPO.load(out / "model.zip", device="cpu").policy.predict(obs, deterministic=True)
+    assert np.abs(action).max() > 0.0
