@@ -79,7 +79,6 @@ def mpc_law(cfg: SimConfig, n: int, lag: tuple[float, float] | None, smoothing: 
     rhs = np.zeros(B.shape[0])
     last_u = np.zeros((n, 2))
     last_f = np.full(n, m * g)
-    step = [0]
 
     def thrust(obs: np.ndarray) -> np.ndarray:
         e, v = obs[:, 0:3], obs[:, 3:6]
@@ -87,7 +86,7 @@ def mpc_law(cfg: SimConfig, n: int, lag: tuple[float, float] | None, smoothing: 
         a_z = np.clip(-KP_Z * e[:, 2] - KD_Z * v[:, 2], -A_Z_LIMIT, A_Z_LIMIT)
         a_lim = 0.98 * (g + a_z) * tan_phi
         a_xy = -KP * e[:, :2] - KD * v[:, :2]
-        if step[0] * CTRL_DT < WINDOW:
+        if thrust.steps * CTRL_DT < WINDOW:
             acc, jerk = acceleration_and_jerk(obs, last_f, m)
             for i in range(n):
                 bound = a_lim[i] / math.sqrt(2.0)
@@ -101,9 +100,10 @@ def mpc_law(cfg: SimConfig, n: int, lag: tuple[float, float] | None, smoothing: 
         command = m * np.column_stack([a_xy, g + a_z])
         last_u[:] = a_xy
         last_f[:] = np.linalg.norm(command, axis=1)
-        step[0] += 1
+        thrust.steps += 1
         return command
 
+    thrust.steps = 0  # control steps taken (all envs start together)
     thrust.max_tilt_deg = 0.0  # the largest body tilt seen (deg; the commands stay within phi_max)
     return thrust
 
