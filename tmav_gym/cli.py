@@ -45,12 +45,14 @@ def kernels_compiled(command: str) -> bool:
     pattern = f"{path.stem}.{function}-*.nbi"
     if os.environ.get("NUMBA_CACHE_DIR"):
         return next(Path(os.environ["NUMBA_CACHE_DIR"]).rglob(pattern), None) is not None
-    # numba's own lookup of its user-wide cache (it follows XDG_CACHE_HOME)
+    if next((path.parent / "__pycache__").glob(pattern), None) is not None:
+        return True
+    # numba's own lookup of its user-wide cache (it follows XDG_CACHE_HOME), only when needed:
+    # importing numba takes about 0.4 s
     from numba.misc.appdirs import AppDirs
 
     user_wide = Path(AppDirs(appname="numba", appauthor=False).user_cache_dir)
-    return (next((path.parent / "__pycache__").glob(pattern), None) is not None
-            or (user_wide.is_dir() and next(user_wide.rglob(pattern), None) is not None))
+    return user_wide.is_dir() and next(user_wide.rglob(pattern), None) is not None
 
 
 def _positive_float(text: str) -> float:
