@@ -181,7 +181,7 @@ class EpisodeBuffer:
         step: dict[str, Any] = {}
         for key in EPISODE_KEYS:
             value = info.get(key)
-            if value is not None:
+            if value is not None and np.size(value) > 0:  # free flight's tether_nodes are (0, 3): no tether
                 step[key] = np.array(value, dtype=float)  # a copy: the env may reuse its buffers
         if action is not None:
             step["action"] = np.array(action, dtype=float)

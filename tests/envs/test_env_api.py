@@ -117,7 +117,7 @@ def test_bad_keywords_and_values_name_them():
         TetheredHoverEnv(config={"vehicle": {"mas": 2.0}})
     with pytest.raises(ValueError, match="render_mode"), warnings.catch_warnings():
         warnings.simplefilter("ignore")  # gymnasium's own warning about the unknown render mode
-        gym.make("TetheredHover-v0", render_mode="human")
+        gym.make("TetheredHover-v0", render_mode="ascii")
 
 
 def test_config_file_with_env_table(tmp_path, warm):
@@ -271,5 +271,5 @@ def test_reset_options(warm):
 def test_free_flight_info(warm):
     env = gym.make("FreeHover-v0")
     obs, info = env.reset(seed=0)
-    assert info["tether_nodes"] is None and info["tether_tension"] == 0.0
+    assert info["tether_nodes"].shape == (0, 3) and info["tether_tension"] == 0.0
     np.testing.assert_array_equal(obs[18:21], 0.0)

@@ -10,8 +10,9 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from . import _kernels as K
+from ._info import check_render_mode, info_row
 from ._settings import build_settings
-from .vector import BatchAccessors, HoverBatch, info_arrays
+from .vector import BatchAccessors, HoverBatch, batch_reset_info, batch_step_info
 
 __all__ = ["TetheredHoverSB3VecEnv"]
 
@@ -35,16 +36,20 @@ class TetheredHoverSB3VecEnv(BatchAccessors, VecEnv):
       entries a step). Every step, ``vec_env.last_info`` holds all keys as (N, ...) arrays anyway.
     * ``states`` (N, m) are the true simulator states; ``baseline_actions()`` the paper's
       controller on them (see ``BaselinePolicy``).
+    * ``render_mode="rgb_array"``: ``get_images()`` gives one frame per env, so SB3's
+      ``render()`` and ``VecVideoRecorder`` work; ``"human"``: ``render()`` shows env 0 live.
     """
 
-    def __init__(self, num_envs: int = 8, config: Any = None, *, info_keys: str = "minimal", **kwargs: Any):
+    def __init__(self, num_envs: int = 8, config: Any = None, *, info_keys: str = "minimal",
+                 render_mode: str | None = None, width: int = 480, height: int = 480, **kwargs: Any):
         if info_keys not in ("minimal", "full"):
             raise ValueError(f"TetheredHover: keyword 'info_keys' must be 'minimal' or 'full', got {info_keys!r}")
-        kwargs.pop("render_mode", None)
+        self.render_mode = check_render_mode(render_mode)  # read by VecEnv.__init__ through get_attr
         self._s = build_settings(config, **kwargs)
         self._batch = HoverBatch(num_envs, self._s)
         self._full_info = info_keys == "full"
-        self.render_mode = None
+        self._render_size = (width, height)
+        self._renderer = None
         high32 = self._s.obs_high.astype(np.float32)
         obs_space = spaces.Box(-high32, high32, dtype=np.float32)
         act_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
@@ -59,7 +64,7 @@ class TetheredHoverSB3VecEnv(BatchAccessors, VecEnv):
         N = self.num_envs
         options = self._options[0] if self._options and all(o == self._options[0] for o in self._options) else None
         obs, rec, nodes = self._batch.reset_envs(np.arange(N), list(self._seeds), options or None)
-        info = info_arrays(self._s, rec, nodes, np.zeros(N))
+        info = batch_reset_info(self._batch, rec, nodes)
         self.last_info = info
         self.reset_infos = [{} for _ in range(N)]
         self._reset_seeds()
@@ -73,13 +78,11 @@ class TetheredHoverSB3VecEnv(BatchAccessors, VecEnv):
         b = self._batch
         obs, rec, nodes, reward, terminated, truncated = b.step(self._actions)
         dones = terminated | truncated
-        times = b.steps * self._s.ctrl_dt
-        info = info_arrays(self._s, rec, nodes, times)
+        info = batch_step_info(b, rec, nodes)
         self.last_info = info
         N = self.num_envs
         if self._full_info:
-            keys = list(info)
-            infos = [{k: info[k][i] for k in keys} for i in range(N)]
+            infos = [info_row(info, i) for i in range(N)]
         else:
             infos = [{} for _ in range(N)]
         if dones.any():
@@ -100,7 +103,9 @@ class TetheredHoverSB3VecEnv(BatchAccessors, VecEnv):
         return obs, reward.astype(np.float32), dones, infos
 
     def close(self) -> None:
-        pass
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         return [getattr(self, attr_name) for _ in self._get_indices(indices)]
@@ -127,8 +132,18 @@ class TetheredHoverSB3VecEnv(BatchAccessors, VecEnv):
             return [indices]
         return indices
 
+    def render(self, mode: str | None = None):
+        """SB3's ``render``; with ``render_mode="human"``, env 0 shown live."""
+        if self.render_mode == "human" and mode in (None, "human"):
+            self._render_frames(self.last_info, [0])
+            return None
+        return super().render(mode)
+
     def get_images(self):
-        return [None for _ in range(self.num_envs)]
+        """One RGB frame per env of the last reset or step (``render_mode="rgb_array"``), else Nones."""
+        if self.render_mode != "rgb_array":
+            return [None for _ in range(self.num_envs)]
+        return self._render_frames(self.last_info, range(self.num_envs))
 
     def __repr__(self) -> str:
         return f"<TetheredHoverSB3VecEnv num_envs={self.num_envs} tethered={self._s.cfg.tethered} n_nodes={self._s.n}>"

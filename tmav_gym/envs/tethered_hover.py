@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -11,6 +12,7 @@ from gymnasium import spaces
 
 from .. import sim
 from . import _kernels as K
+from ._info import RENDER_MODES, check_render_mode, render_fps, reset_info, step_info
 from ._settings import DEFAULTS, SENSOR_NOISE_DEFAULTS, Episode, Settings, build_settings, sample_episode
 from .wind import make_wind
 
@@ -41,7 +43,29 @@ def settings_for_options(s: Settings, options: dict | None) -> tuple[Settings, d
     return s2, options
 
 
-class TetheredHoverEnv(gym.Env):
+class EpisodeLengthSpec:
+    """``spec.max_episode_steps`` that names the env's own episode length.
+
+    The ids are registered without ``max_episode_steps``: the env truncates itself after
+    ``episode_seconds``, and a ``TimeLimit`` of a fixed count would cut an episode made longer by
+    that keyword. ``gymnasium.make`` then assigns a spec whose ``max_episode_steps`` is None; this
+    fills in the env's ``max_steps`` instead, so that clients reading the spec see the real length.
+    """
+
+    _spec = None
+
+    @property
+    def spec(self):
+        return self._spec
+
+    @spec.setter
+    def spec(self, value) -> None:
+        if value is not None and value.max_episode_steps is None:
+            value = dataclasses.replace(value, max_episode_steps=self.max_steps)
+        self._spec = value
+
+
+class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     r"""A tethered octocopter hovering in wind (Castro et al.'s tethered MAV), as a Gymnasium env.
 
     ## Description
@@ -135,18 +159,29 @@ class TetheredHoverEnv(gym.Env):
       rolled back to the last finite one and the episode ends - ``info["nonfinite"]``.
       ``step`` never raises for physics reasons.
     ### Truncation
-    After ``episode_seconds`` (10 s = 500 steps at 0.02 s). ``info["episode_rms_error"]`` at the
-    end: ``sqrt(mean over the episode's steps of |e|^2 / 3)`` (the states after each step).
+    After ``episode_seconds`` (10 s = 500 steps at 0.02 s; ``env.spec.max_episode_steps``).
+    ``info["episode_rms_error"]`` after every step: ``sqrt(mean over the episode's steps so far of
+    |e|^2 / 3)`` (the states after each step), so the step that ends an episode carries the whole
+    episode's, also when a wrapper (``TimeLimit``) cuts it.
 
     ## Info
     ``time`` (s, after the step), ``position`` (3,), ``velocity`` (3,), ``quaternion`` (4,, w x y
     z), ``angular_velocity`` (3,), ``target`` (3,), ``position_error`` (3,), ``rms_error`` (eq
     26 now), ``tilt`` (rad), ``tether_tension`` (N at the vehicle), ``anchor_tension`` (N),
-    ``tether_force`` (3,, N world), ``tether_nodes`` ((n, 3) m, anchor first; ``None`` in free
+    ``tether_force`` (3,, N world), ``tether_nodes`` ((n, 3) m, anchor first; (0, 3) in free
     flight), ``wind`` (3,, m/s at the vehicle), ``thrust_vector`` (3,, N, the saturated command;
     zeros at reset), ``crashed`` / ``out_of_bounds`` / ``nonfinite``; after a step also ``action``
-    and the reward terms; at the end ``episode_rms_error``. These are the keys
-    ``tmav_gym.replay.EpisodeBuffer`` reads.
+    (the clipped action), the reward terms, and the episode so far: ``episode_rms_error`` (m),
+    ``episode_return``, ``episode_length`` (steps). The batched envs give the same keys as
+    (N, ...) arrays. These are the keys ``tmav_gym.replay.EpisodeBuffer`` reads.
+
+    ## Rendering
+    ``render_mode="rgb_array"``: ``render()`` returns an RGB frame (``height`` x ``width`` x 3,
+    uint8) of the 3D scene: ground, anchor, target, the tether coloured by tension, the
+    octocopter's arms oriented by its attitude, thrust and wind arrows
+    (:mod:`tmav_gym.render`). ``render_mode="human"``: the same scene shown live, updated at every
+    reset and step. ``metadata["render_fps"]`` is 1 / ``ctrl_dt``. With ``render_mode=None``
+    (default) nothing is drawn or kept.
 
     ## Arguments
     ``gymnasium.make("TetheredHover-v0", **kwargs)`` (or ``FreeHover-v0``, which sets
@@ -180,7 +215,8 @@ class TetheredHoverEnv(gym.Env):
     | `tilt_weight`          | `0.1`           | 1/rad, weight of `reward_tilt` |
     | `error_reward`         | `"rms"`         | `"rms"`: reward_rms = -E; `"squared"`: -E^2, whose episode sum is the episode RMS squared (times the steps) |
     | `termination_penalty`  | `"auto"`        | `"auto"` (see Rewards) or a fixed non-negative number |
-    | `render_mode`          | `None`          | no rendering; use `tmav_gym.replay` on the infos |
+    | `render_mode`          | `None`          | `None`, `"rgb_array"` or `"human"` (see Rendering) |
+    | `width`, `height`      | `480`, `480`    | pixels of a rendered frame |
 
     ``reset(seed=..., options=...)`` accepts the options ``wind``, ``turbulence`` and ``start``
     (same values as the keywords) for that episode only.
@@ -189,17 +225,19 @@ class TetheredHoverEnv(gym.Env):
     bit. The env pickles (state included).
     """
 
-    metadata = {"render_modes": [], "render_fps": 50}
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 50}
 
     DEFAULTS = DEFAULTS
 
-    def __init__(self, config: Any = None, render_mode: str | None = None, **kwargs: Any):
-        if render_mode is not None:
-            raise ValueError(f"TetheredHover: keyword 'render_mode' must be None (no rendering), got {render_mode!r}")
-        self.render_mode = None
+    def __init__(self, config: Any = None, render_mode: str | None = None, *, width: int = 480, height: int = 480,
+                 **kwargs: Any):
+        self.render_mode = check_render_mode(render_mode)
         self._s = build_settings(config, **kwargs)
         s = self._s
-        self.metadata = {"render_modes": [], "render_fps": int(round(1.0 / s.ctrl_dt))}
+        self.metadata = {"render_modes": list(RENDER_MODES), "render_fps": render_fps(s.ctrl_dt)}
+        self._render_size = (width, height)
+        self._renderer = None
+        self._last_info: dict[str, Any] | None = None  # kept only when rendering
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
         high32 = s.obs_high.astype(np.float32)
         self.observation_space = spaces.Box(-high32, high32, dtype=np.float32)
@@ -211,6 +249,7 @@ class TetheredHoverEnv(gym.Env):
         self._prev_action = np.zeros(3)
         self._armed = False
         self._err2_sum = 0.0
+        self._return = 0.0
 
     # ---- public helpers ------------------------------------------------------------------
 
@@ -285,11 +324,14 @@ class TetheredHoverEnv(gym.Env):
         self._prev_action = np.zeros(3)
         self._armed = ep.armed
         self._err2_sum = 0.0
+        self._return = 0.0
         obs, rec, nodes = K.observe(ep.state, ep.state, 0.0, s.p, s.c, ep.wind, ep.gusts, s.n, s.target,
                                     self._zeros3, self._zeros3, self._zeros3, ep.noise[0], s.noise_std,
                                     s.obs_high, s.e, ep.armed, s.n_steps)
         rec[K.R_THRUST:K.R_THRUST + 3] = 0.0
-        return obs, self._info(rec, rec.tolist(), nodes, 0.0)
+        info = reset_info(self._tethered, rec, nodes, 0.0, s.target)
+        self._shown(info)
+        return obs, info
 
     def step(self, action):
         if self._state is None:
@@ -324,17 +366,14 @@ class TetheredHoverEnv(gym.Env):
         v = rec.tolist()
         self._armed = v[K.R_ARMED] != 0.0
         self._err2_sum += v[K.R_ERR2]
+        reward = v[K.R_REWARD]
+        self._return += reward
         terminated = v[K.R_TERMINATED] != 0.0
         truncated = k1 >= s.n_steps
-        info = self._info(rec, v, nodes, k1 * s.ctrl_dt)
-        info["action"] = a_clip
-        info["reward_rms"] = v[K.R_REW_RMS]
-        info["reward_action_rate"] = v[K.R_REW_RATE]
-        info["reward_tilt"] = v[K.R_REW_TILT]
-        info["reward_termination"] = v[K.R_REW_TERM]
-        if terminated or truncated:
-            info["episode_rms_error"] = math.sqrt(self._err2_sum / k1)
-        return obs, v[K.R_REWARD], terminated, truncated, info
+        info = step_info(self._tethered, rec, nodes, k1 * s.ctrl_dt, s.target, a_clip,
+                         math.sqrt(self._err2_sum / k1), self._return, k1)
+        self._shown(info)
+        return obs, reward, terminated, truncated, info
 
     def _step_guarded(self, a, k, noise, remaining):
         """The step in three calls, each guarded (an arithmetic error inside the kernels)."""
@@ -360,33 +399,38 @@ class TetheredHoverEnv(gym.Env):
             new = prev
         return True, obs, rec, nodes, new, a_clip
 
-    def _info(self, rec: np.ndarray, v: list, nodes: np.ndarray, t: float) -> dict[str, Any]:
-        return {
-            "time": t,
-            "position": rec[K.R_POS:K.R_POS + 3],
-            "velocity": rec[K.R_VEL:K.R_VEL + 3],
-            "quaternion": rec[K.R_QUAT:K.R_QUAT + 4],
-            "angular_velocity": rec[K.R_OMEGA:K.R_OMEGA + 3],
-            "target": self._s.target.copy(),
-            "position_error": rec[K.R_ERR:K.R_ERR + 3],
-            "rms_error": v[K.R_RMS],
-            "tilt": v[K.R_TILT],
-            "tether_tension": v[K.R_TENSION],
-            "anchor_tension": v[K.R_ANCHOR],
-            "tether_force": rec[K.R_FORCE:K.R_FORCE + 3],
-            "tether_nodes": nodes if self._tethered else None,
-            "wind": rec[K.R_WIND:K.R_WIND + 3],
-            "thrust_vector": rec[K.R_THRUST:K.R_THRUST + 3],
-            "crashed": v[K.R_CRASHED] != 0.0,
-            "out_of_bounds": v[K.R_OUT_OF_BOUNDS] != 0.0,
-            "nonfinite": v[K.R_NONFINITE] != 0.0,
-        }
+    # ---- rendering ----------------------------------------------------------------------------
+
+    def _shown(self, info: dict[str, Any]) -> None:
+        if self.render_mode is not None:  # nothing is kept or drawn otherwise
+            self._last_info = info
+            if self.render_mode == "human":
+                self.render()
 
     def render(self):
-        return None
+        """The current scene: an RGB array (``render_mode="rgb_array"``), or shown live (``"human"``,
+        returns None). Without a render mode: a warning and None, as Gymnasium envs do."""
+        if self.render_mode is None:
+            gym.logger.warn("TetheredHover: render() without a render_mode; make the env with "
+                            "render_mode='rgb_array' or 'human'")
+            return None
+        if self._last_info is None:
+            raise gym.error.ResetNeeded("TetheredHover: call reset() before render()")
+        if self._renderer is None:
+            from ..render import make_renderer  # matplotlib / rerun only when rendering
+
+            self._renderer = make_renderer(self.render_mode, self._s, *self._render_size)
+        return self._renderer(self._last_info)
 
     def close(self):
-        pass
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_renderer"] = None  # a figure or a viewer connection does not pickle; made again on demand
+        return state
 
     def __repr__(self) -> str:
         s = self._s

@@ -31,8 +31,9 @@ from gymnasium.vector.utils import batch_space
 from .. import sim
 from ..physics.params import N_WIND
 from . import _kernels as K
+from ._info import RENDER_MODES, check_render_mode, info_row, render_fps, reset_info, step_info
 from ._settings import Settings, build_settings, sample_episode
-from .tethered_hover import settings_for_options
+from .tethered_hover import EpisodeLengthSpec, settings_for_options
 
 __all__ = ["HoverBatch", "TetheredHoverVectorEnv"]
 
@@ -146,11 +147,13 @@ class HoverBatch:
         times1 = steps1 * s.ctrl_dt
         rows = np.minimum(steps1, self._n_rows - 1) if s.noise_on else self._zero_rows
         remaining = np.maximum(s.n_steps - steps1, 0)
+        from ._threads import for_batch
+
         try:
-            new, a_clip, cmd, obs, rec, nodes = K.step_batch(
-                a, prev, times, times1, s.h, s.n_substeps, s.p, s.c, self.winds, self.gusts, s.n, s.integrator,
-                s.accurate_substeps, self.targets, s.e, self.prev_actions, self.noise, rows, s.noise_std, s.obs_high,
-                self.armed, remaining, numba.get_num_threads())
+            new, a_clip, cmd, obs, rec, nodes = for_batch(self).run(
+                K.step_batch, a, prev, times, times1, s.h, s.n_substeps, s.p, s.c, self.winds, self.gusts, s.n,
+                s.integrator, s.accurate_substeps, self.targets, s.e, self.prev_actions, self.noise, rows,
+                s.noise_std, s.obs_high, self.armed, remaining)
         except _PHYSICS_ERRORS:
             new, a_clip, obs, rec, nodes = self._step_guarded(a, prev, times, times1, rows, remaining)
         self.states = new  # rows that were not finite were rolled back
@@ -167,11 +170,13 @@ class HoverBatch:
     def _step_guarded(self, a, prev, times, times1, rows, remaining):
         """Rare path (an arithmetic error inside ``step_batch``): the step in three calls, the physics
         and the readout each guarded per env, as the single env's ``_step_guarded`` does."""
+        from ._threads import for_batch
+
         s = self.s
         a_clip, cmd = K.prepare_batch(a, prev, self.targets, s.c, s.e)
         try:
-            new = sim.advance_batch(prev, cmd, times, s.h, s.n_substeps, s.p, s.c, self.winds, self.gusts, s.n,
-                                    s.integrator, s.accurate_substeps, numba.get_num_threads())
+            new = for_batch(self).run(sim.advance_batch, prev, cmd, times, s.h, s.n_substeps, s.p, s.c, self.winds,
+                                      self.gusts, s.n, s.integrator, s.accurate_substeps, learn=False)
         except _PHYSICS_ERRORS:
             new = self._advance_each(prev, cmd, times)
         args = (prev, times1, s.p, s.c, self.winds, self.gusts, s.n, self.targets, a_clip, self.prev_actions, cmd,
@@ -206,33 +211,15 @@ class HoverBatch:
         return K.baseline_actions_batch(self.states, self.targets, self.s.c, self.s.e)
 
 
-def info_arrays(s: Settings, rec: np.ndarray, nodes: np.ndarray, times: np.ndarray) -> dict[str, Any]:
-    """The single env's info keys as (N, ...) arrays (views of ``rec``)."""
-    info: dict[str, Any] = {
-        "time": times,
-        "position": rec[:, K.R_POS:K.R_POS + 3],
-        "velocity": rec[:, K.R_VEL:K.R_VEL + 3],
-        "quaternion": rec[:, K.R_QUAT:K.R_QUAT + 4],
-        "angular_velocity": rec[:, K.R_OMEGA:K.R_OMEGA + 3],
-        "position_error": rec[:, K.R_ERR:K.R_ERR + 3],
-        "rms_error": rec[:, K.R_RMS],
-        "tilt": rec[:, K.R_TILT],
-        "tether_tension": rec[:, K.R_TENSION],
-        "anchor_tension": rec[:, K.R_ANCHOR],
-        "tether_force": rec[:, K.R_FORCE:K.R_FORCE + 3],
-        "wind": rec[:, K.R_WIND:K.R_WIND + 3],
-        "thrust_vector": rec[:, K.R_THRUST:K.R_THRUST + 3],
-        "crashed": rec[:, K.R_CRASHED] != 0.0,
-        "out_of_bounds": rec[:, K.R_OUT_OF_BOUNDS] != 0.0,
-        "nonfinite": rec[:, K.R_NONFINITE] != 0.0,
-        "reward_rms": rec[:, K.R_REW_RMS],
-        "reward_action_rate": rec[:, K.R_REW_RATE],
-        "reward_tilt": rec[:, K.R_REW_TILT],
-        "reward_termination": rec[:, K.R_REW_TERM],
-    }
-    if s.cfg.tethered:
-        info["tether_nodes"] = nodes
-    return info
+def batch_reset_info(b: HoverBatch, rec: np.ndarray, nodes: np.ndarray) -> dict[str, Any]:
+    """The single env's reset info keys as (N, ...) arrays."""
+    return reset_info(bool(b.s.cfg.tethered), rec, nodes, b.steps * b.s.ctrl_dt, b.targets)
+
+
+def batch_step_info(b: HoverBatch, rec: np.ndarray, nodes: np.ndarray) -> dict[str, Any]:
+    """The single env's step info keys as (N, ...) arrays, after ``b.step`` (and any resets)."""
+    return step_info(bool(b.s.cfg.tethered), rec, nodes, b.steps * b.s.ctrl_dt, b.targets, b.prev_actions.copy(),
+                     b.episode_rms(slice(None)), b.ep_return.copy(), b.steps.copy())
 
 
 class BatchAccessors:
@@ -259,12 +246,26 @@ class BatchAccessors:
     def obs_names(self) -> list[str]:
         return list(self._s.obs_names)
 
+    @property
+    def max_steps(self) -> int:
+        return self._s.n_steps
+
     def baseline_actions(self) -> np.ndarray:
         """The paper's controller on every env's true state, as actions (float64 (N, 3))."""
         return self._batch.baseline_actions()
 
+    def _render_frames(self, info: dict[str, Any] | None, envs) -> list:
+        """Frames of envs ``envs`` from a batched info (the renderer is made on first use)."""
+        if not info:
+            raise gym.error.ResetNeeded("TetheredHover: call reset() before render()")
+        if self._renderer is None:
+            from ..render import make_renderer  # matplotlib / rerun only when rendering
 
-class TetheredHoverVectorEnv(BatchAccessors, VectorEnv):
+            self._renderer = make_renderer(self.render_mode, self._s, *self._render_size)
+        return [self._renderer(info_row(info, i)) for i in envs]
+
+
+class TetheredHoverVectorEnv(EpisodeLengthSpec, BatchAccessors, VectorEnv):
     """``num_envs`` :class:`~tmav_gym.envs.TetheredHoverEnv` s in one batch (Gymnasium ``VectorEnv``).
 
     ``gymnasium.make_vec("TetheredHover-v0", num_envs=N, vectorization_mode="vector_entrypoint",
@@ -277,27 +278,33 @@ class TetheredHoverVectorEnv(BatchAccessors, VectorEnv):
     terminated = truncated = False.
 
     ``info``: the single env's keys as (N, ...) arrays, each with a boolean ``"_key"`` mask
-    (Gymnasium's convention); ``tether_nodes`` is (N, n, 3) (absent in free flight);
-    ``episode_rms_error`` (and ``episode_return``, ``episode_length``) only for envs that finish
-    on that step (their mask). ``reset(seed=s)`` seeds env i with s + i (a list gives one seed per
-    env); ``options={"reset_mask": mask}`` resets only some envs, other options are the single
-    env's reset options.
+    (Gymnasium's convention; all True after a step, the reset envs after a reset);
+    ``tether_nodes`` is (N, n, 3) ((N, 0, 3) in free flight). ``episode_rms_error``,
+    ``episode_return`` and ``episode_length`` are each env's episode so far: on the step where an
+    env finishes, its whole episode's. ``reset(seed=s)`` seeds env i with s + i (a list gives one
+    seed per env); ``options={"reset_mask": mask}`` resets only some envs, other options are the
+    single env's reset options.
+
+    ``render_mode="rgb_array"``: ``render()`` returns a tuple of one frame per env (as
+    ``SyncVectorEnv`` does); ``"human"`` shows env 0 live.
 
     The true states are ``env.states`` (N, m); the paper's controller on them is
     ``env.baseline_actions()``.
     """
 
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": list(RENDER_MODES)}
 
-    def __init__(self, num_envs: int = 8, config: Any = None, render_mode: str | None = None, **kwargs: Any):
-        if render_mode is not None:
-            raise ValueError(f"TetheredHover: keyword 'render_mode' must be None (no rendering), got {render_mode!r}")
+    def __init__(self, num_envs: int = 8, config: Any = None, render_mode: str | None = None, *, width: int = 480,
+                 height: int = 480, **kwargs: Any):
+        self.render_mode = check_render_mode(render_mode)
         self._s = build_settings(config, **kwargs)
         self._batch = HoverBatch(num_envs, self._s)
         self.num_envs = self._batch.num_envs
-        self.render_mode = None
-        self.metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": [],
-                         "render_fps": int(round(1.0 / self._s.ctrl_dt))}
+        self.metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": list(RENDER_MODES),
+                         "render_fps": render_fps(self._s.ctrl_dt)}
+        self._render_size = (width, height)
+        self._renderer = None
+        self._last_info: dict[str, Any] | None = None  # kept only when rendering
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
         high32 = self._s.obs_high.astype(np.float32)
         self.single_observation_space = spaces.Box(-high32, high32, dtype=np.float32)
@@ -342,9 +349,8 @@ class TetheredHoverVectorEnv(BatchAccessors, VectorEnv):
         full_rec[idx] = rec
         full_nodes = np.zeros((N, self._s.n, 3))
         full_nodes[idx] = nodes
-        info = info_arrays(self._s, full_rec, full_nodes, np.zeros(N))
-        for key in ("reward_rms", "reward_action_rate", "reward_tilt", "reward_termination"):
-            del info[key]
+        info = batch_reset_info(self._batch, full_rec, full_nodes)
+        self._shown(info)
         m = np.zeros(N, dtype=np.bool_)
         m[idx] = True
         for key in list(info):
@@ -356,22 +362,7 @@ class TetheredHoverVectorEnv(BatchAccessors, VectorEnv):
             raise gym.error.ResetNeeded("TetheredHoverVectorEnv: call reset() before step()")
         b = self._batch
         obs, rec, nodes, reward, terminated, truncated = b.step(actions)
-        times = b.steps * self._s.ctrl_dt
-        done = terminated | truncated
-        ones = np.ones(self.num_envs, dtype=np.bool_)
-        extra: dict[str, Any] = {}
-        if done.any():
-            d = np.flatnonzero(done)
-            ep_rms = np.zeros(self.num_envs)
-            ep_rms[d] = b.episode_rms(d)
-            ep_ret = np.zeros(self.num_envs)
-            ep_ret[d] = b.ep_return[d]
-            ep_len = np.zeros(self.num_envs, dtype=np.int64)
-            ep_len[d] = b.steps[d]
-            extra = {"episode_rms_error": ep_rms, "_episode_rms_error": done.copy(),
-                     "episode_return": ep_ret, "_episode_return": done.copy(),
-                     "episode_length": ep_len, "_episode_length": done.copy()}
-        if self._autoreset.any():
+        if self._autoreset.any():  # NEXT_STEP: these envs ignore their action and start anew
             r = np.flatnonzero(self._autoreset)
             o_r, rec_r, nodes_r = b.reset_envs(r)
             obs[r] = o_r
@@ -381,23 +372,35 @@ class TetheredHoverVectorEnv(BatchAccessors, VectorEnv):
             reward[r] = 0.0
             terminated[r] = False
             truncated[r] = False
-            times[r] = 0.0
-            if extra:
-                for key in ("_episode_rms_error", "_episode_return", "_episode_length"):
-                    extra[key][r] = False
         self._autoreset = terminated | truncated
         self._obs = obs
-        info = info_arrays(self._s, rec, nodes, times)
+        info = batch_step_info(b, rec, nodes)
+        self._shown(info)
+        ones = np.ones(self.num_envs, dtype=np.bool_)
         for key in list(info):
             info["_" + key] = ones
-        info.update(extra)
         return obs.copy(), reward, terminated, truncated, info
 
+    def _shown(self, info: dict[str, Any]) -> None:
+        if self.render_mode is not None:  # nothing is kept or drawn otherwise
+            self._last_info = info
+            if self.render_mode == "human":
+                self.render()
+
     def render(self):
-        return None
+        """One frame per env (``"rgb_array"``), or env 0 shown live (``"human"``, returns None)."""
+        if self.render_mode is None:
+            gym.logger.warn("TetheredHover: render() without a render_mode")
+            return None
+        if self.render_mode == "human":
+            self._render_frames(self._last_info, [0])
+            return None
+        return tuple(self._render_frames(self._last_info, range(self.num_envs)))
 
     def close_extras(self, **kwargs: Any) -> None:
-        pass
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
     def __repr__(self) -> str:
         return f"<TetheredHoverVectorEnv num_envs={self.num_envs} tethered={self._s.cfg.tethered} n_nodes={self._s.n}>"

@@ -1,0 +1,81 @@
+"""The ``info`` dict of the hover envs, built in one place for the single and the batched envs.
+
+Every function here indexes the last axis (``rec[..., k]``), so the same code gives the single
+env's entries (a record of shape (N_REC,)) and the batch's (N, ...) arrays (records (N, N_REC)):
+the keys are the same in both by construction.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from . import _kernels as K
+
+__all__ = ["RENDER_MODES", "check_render_mode", "info_row", "reset_info", "step_info"]
+
+RENDER_MODES = ("human", "rgb_array")
+
+
+def check_render_mode(render_mode: Any) -> str | None:
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise ValueError(f"TetheredHover: keyword 'render_mode' must be None or one of {RENDER_MODES}, got {render_mode!r}")
+    return render_mode
+
+
+def render_fps(ctrl_dt: float) -> float | int:
+    """Frames per second of one frame per control step (an int when it is one, as most clients expect)."""
+    fps = 1.0 / ctrl_dt
+    return int(round(fps)) if abs(fps - round(fps)) < 1e-9 * fps else fps
+
+
+def reset_info(tethered: bool, rec: np.ndarray, nodes: np.ndarray, time: Any, target: np.ndarray) -> dict[str, Any]:
+    """The keys of every info: the state and its readouts after a reset or a step.
+
+    ``tether_nodes`` is (..., n, 3), anchor first; in free flight there is no tether and it is an
+    empty (..., 0, 3) array (a fixed shape, so that steps stack)."""
+    if not tethered:
+        nodes = np.zeros(nodes.shape[:-2] + (0, 3))
+    return {
+        "time": time,
+        "position": rec[..., K.R_POS:K.R_POS + 3],
+        "velocity": rec[..., K.R_VEL:K.R_VEL + 3],
+        "quaternion": rec[..., K.R_QUAT:K.R_QUAT + 4],
+        "angular_velocity": rec[..., K.R_OMEGA:K.R_OMEGA + 3],
+        "target": target.copy(),
+        "position_error": rec[..., K.R_ERR:K.R_ERR + 3],
+        "rms_error": rec[..., K.R_RMS],
+        "tilt": rec[..., K.R_TILT],
+        "tether_tension": rec[..., K.R_TENSION],
+        "anchor_tension": rec[..., K.R_ANCHOR],
+        "tether_force": rec[..., K.R_FORCE:K.R_FORCE + 3],
+        "tether_nodes": nodes,
+        "wind": rec[..., K.R_WIND:K.R_WIND + 3],
+        "thrust_vector": rec[..., K.R_THRUST:K.R_THRUST + 3],
+        "crashed": rec[..., K.R_CRASHED] != 0.0,
+        "out_of_bounds": rec[..., K.R_OUT_OF_BOUNDS] != 0.0,
+        "nonfinite": rec[..., K.R_NONFINITE] != 0.0,
+    }
+
+
+def step_info(tethered: bool, rec: np.ndarray, nodes: np.ndarray, time: Any, target: np.ndarray, action: np.ndarray,
+              episode_rms_error: Any, episode_return: Any, episode_length: Any) -> dict[str, Any]:
+    """``reset_info`` plus what a step adds: the clipped action, the reward terms and the episode's
+    running figures (over its steps so far; on the step that ends it, the whole episode's, also
+    when a wrapper such as ``TimeLimit`` cuts it)."""
+    info = reset_info(tethered, rec, nodes, time, target)
+    info["action"] = action
+    info["reward_rms"] = rec[..., K.R_REW_RMS]
+    info["reward_action_rate"] = rec[..., K.R_REW_RATE]
+    info["reward_tilt"] = rec[..., K.R_REW_TILT]
+    info["reward_termination"] = rec[..., K.R_REW_TERM]
+    info["episode_rms_error"] = episode_rms_error
+    info["episode_return"] = episode_return
+    info["episode_length"] = episode_length
+    return info
+
+
+def info_row(info: dict[str, Any], i: int) -> dict[str, Any]:
+    """Env ``i``'s entries of a batched info (the masks ``_key`` left out)."""
+    return {k: v[i] for k, v in info.items() if not k.startswith("_")}
