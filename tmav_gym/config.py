@@ -85,6 +85,11 @@ class VehicleParams:
             raise ConfigError("vehicle.rotor_thrust_min must be below vehicle.rotor_thrust_max")
 
 
+# Pa. Cable materials stop near 2.5e11 (steel, carbon fibre); episodes stay finite up to 1e13 (the
+# paper's E is 2e9) and blow up at 2e15, so the bound keeps a factor of ten of margin.
+YOUNG_MODULUS_MAX = 1e12
+
+
 @dataclass(frozen=True)
 class TetherParams:
     """The tether (Table 2, Azevedo et al. 2013)."""
@@ -107,6 +112,9 @@ class TetherParams:
     def validate(self) -> None:
         for name in ("diameter", "linear_density", "young_modulus", "length"):
             _positive(f"tether.{name}", getattr(self, name))
+        if self.young_modulus > YOUNG_MODULUS_MAX:
+            raise ConfigError(f"tether.young_modulus must be at most {YOUNG_MODULUS_MAX:g} Pa (stiffer than any cable "
+                              f"material; the integrator is checked up to there), got {self.young_modulus!r}")
         _non_negative("tether.damping", self.damping)
         _non_negative("tether.drag_coefficient", self.drag_coefficient)
         if isinstance(self.n_nodes, (bool, np.bool_)) or not isinstance(self.n_nodes, (int, np.integer)) or self.n_nodes < 2:

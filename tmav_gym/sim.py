@@ -37,6 +37,7 @@ from .physics.params import (
     P_DAMPING,
     P_EA,
     P_GRAVITY,
+    P_GROUND_ON,
     P_LINEAR_DENSITY,
     P_RHO,
     P_TENSION_ONLY,
@@ -52,7 +53,7 @@ from .physics.params import (
     S_VEL,
     state_size,
 )
-from .physics.statics import ground_coil, static_tether
+from .physics.statics import following_velocities, ground_coil, static_tether
 from .physics.tether import element_axial, element_end_forces
 from .physics.vehicle import _rotation9
 from .physics.wind import _wind_velocity3
@@ -212,12 +213,15 @@ def initial_state(
     n_nodes: int,
     quaternion=(1.0, 0.0, 0.0, 0.0),
     omega=(0.0, 0.0, 0.0),
+    follow_time: float = 1.0,
 ) -> np.ndarray:
-    """A state with the vehicle at ``position`` (m) and the tether at rest in its static shape
+    """A state with the vehicle at ``position`` (m) and the tether in its static shape
     (``physics.statics.static_tether``: hanging, draped or partly on the ground).
 
     A vehicle on the ground at the anchor gets the tether coiled on the ground (the paper's start).
-    Interior nodes start at rest even when the vehicle moves.
+    When the vehicle moves, the interior nodes move as the dampers would have pulled them along
+    for ``follow_time`` (s; ``physics.statics.following_velocities``): a hanging tether then starts
+    at its static tension instead of a damper force of hundreds of newtons.
     """
     y = np.zeros(state_size(n_nodes))
     y[S_POS:S_POS + 3] = position
@@ -230,7 +234,13 @@ def initial_state(
             nodes = ground_coil(params[P_TETHER_LENGTH], n_nodes - 1)
         else:
             nodes = static_tether(top, params, n_nodes)
-        y[S_NODES:S_NODES + 3 * (n_nodes - 2)] = nodes.ravel()
+        nf = n_nodes - 2
+        y[S_NODES:S_NODES + 3 * nf] = nodes.ravel()
+        if np.any(y[S_VEL:S_VEL + 3] != 0.0):
+            l_u = params[P_TETHER_LENGTH] / (n_nodes - 1)
+            y[S_NODES + 3 * nf:S_NODES + 6 * nf] = following_velocities(
+                nodes, top, y[S_VEL:S_VEL + 3], l_u, params[P_LINEAR_DENSITY] * l_u, params[P_DAMPING],
+                follow_time, params[P_GROUND_ON] != 0.0).ravel()
     return y
 
 

@@ -63,6 +63,10 @@ SENSOR_NOISE_DEFAULTS = {
     "wind": 0.2,  # m/s, anemometer (only with observe_wind)
 }
 
+# The most rows of a per-episode table (gust samples, sensor noise) an env draws at reset: 10^7
+# rows are a few hundred MB per env and seconds per reset.
+EPISODE_TABLE_ROWS_MAX = 1e7
+
 # Observation bounds (symmetric; values are clipped to them). float32-exact numbers.
 OBS_VELOCITY_MAX = 50.0  # m/s
 OBS_OMEGA_MAX = 50.0  # rad/s
@@ -248,6 +252,17 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
     observe_wind = _bool("observe_wind", kw["observe_wind"])
     floor = _number("floor_height", kw["floor_height"])
     max_dist = _number("max_distance", kw["max_distance"], positive=True)
+    if target[2] <= floor:
+        raise _err("target", f"must be above floor_height = {floor} m (a hover there is a crash), got {kw['target']!r}")
+    if cfg.tethered and float(np.linalg.norm(target)) > cfg.tether.length:
+        raise _err("target", f"is {np.linalg.norm(target):.3f} m from the anchor, beyond the tether's reach "
+                             f"(tether.length = {cfg.tether.length} m), got {kw['target']!r}")
+    # per-env tables drawn at every reset: gust samples and the sensor-noise table
+    gust_dt = getattr(wind_spec, "dt", None)
+    table_rows = max((ep + 1.0) / gust_dt if gust_dt else 0.0, n_steps + 1.0)
+    if table_rows > EPISODE_TABLE_ROWS_MAX:
+        raise _err("episode_seconds", f"= {ep} s needs {table_rows:.3g} rows of per-episode tables (gust samples "
+                                      f"or sensor noise), more than {EPISODE_TABLE_ROWS_MAX:g}: shorten the episode")
     w_rate = _number("action_rate_weight", kw["action_rate_weight"], non_negative=True)
     w_tilt = _number("tilt_weight", kw["tilt_weight"], non_negative=True)
     error_reward = _choice("error_reward", kw["error_reward"], ("rms", "squared"))

@@ -11,8 +11,27 @@ from . import _kernels as K
 __all__ = ["BaselinePolicy"]
 
 
+class _SubEnvs:
+    """A vector of single hover envs (SB3's ``DummyVecEnv`` / ``SubprocVecEnv``, as ``make_vec_env``
+    builds them, or Gymnasium's ``SyncVectorEnv`` / ``AsyncVectorEnv``), read through the vector's
+    own call into its envs, so it works across processes too."""
+
+    def __init__(self, vec: Any):
+        self.vec = vec
+        if hasattr(vec, "env_method"):  # SB3
+            self._call = lambda name: vec.env_method(name)
+            settings = vec.get_attr("settings", indices=[0])[0]
+        else:  # Gymnasium
+            self._call = lambda name: vec.call(name)
+            settings = vec.get_attr("settings")[0]
+        self.settings = settings
+
+    def baseline_actions(self) -> np.ndarray:
+        return np.stack(self._call("baseline_action"))
+
+
 def _find_engine(env: Any) -> Any:
-    """The hover env under any Gymnasium wrappers / SB3 VecEnv wrappers."""
+    """The hover env (or a vector of them) under any Gymnasium wrappers / SB3 VecEnv wrappers."""
     from .tethered_hover import TetheredHoverEnv
     from .vector import TetheredHoverVectorEnv
 
@@ -22,20 +41,24 @@ def _find_engine(env: Any) -> Any:
         seen += 1
         if isinstance(e, (TetheredHoverEnv, TetheredHoverVectorEnv)) or type(e).__name__ == "TetheredHoverSB3VecEnv":
             return e
+        if type(e).__name__ in ("DummyVecEnv", "SubprocVecEnv", "SyncVectorEnv", "AsyncVectorEnv"):
+            return _SubEnvs(e)
         nxt = getattr(e, "unwrapped", None)
         if nxt is not None and nxt is not e:
             e = nxt
             continue
         e = getattr(e, "venv", None) or getattr(e, "env", None)
-    raise TypeError(f"BaselinePolicy: {env!r} is not (a wrapper of) a tmav_gym hover env")
+    raise TypeError(f"BaselinePolicy: {env!r} is not (a wrapper of) a tmav_gym hover env or a vector of them")
 
 
 class BaselinePolicy:
     """The paper's saturated position controller as a policy for the hover envs.
 
     ``predict(obs, state=None, episode_start=None, deterministic=True) -> (action, None)`` like an
-    SB3 policy; works with a single env (obs (d,) -> action (3,)) and with the batched envs
-    (obs (N, d) -> actions (N, 3)).
+    SB3 policy; works with a single env (obs (d,) -> action (3,)), with the batched envs and with
+    vectors of single envs (SB3's ``make_vec_env``: ``DummyVecEnv`` / ``SubprocVecEnv``, under
+    ``VecNormalize`` too; Gymnasium's ``SyncVectorEnv`` / ``AsyncVectorEnv``): obs (N, d) ->
+    actions (N, 3).
 
     Exact (default): the controller is evaluated on the env's **true float64 state**, read through
     a reference to the unwrapped env (``env.unwrapped``, or the ``venv`` chain of SB3 wrappers such

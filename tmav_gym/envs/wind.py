@@ -197,6 +197,9 @@ class RandomSinusoidWind:
         return _wind_vector(mean, amp, freq, phase, direc), _NO_GUSTS.copy()
 
 
+GUST_DT_MIN = 1e-3  # s, the finest gust sample spacing accepted
+
+
 @dataclass(frozen=True)
 class DrydenWind:
     """``base`` plus Dryden turbulence (MIL-HDBK-1797 low altitude, ``physics/dryden.py``).
@@ -226,8 +229,10 @@ class DrydenWind:
             raise ValueError(f"turbulence.altitude must be > 0, got {self.altitude!r}")
         if self.airspeed is not None and _finite("turbulence.airspeed", self.airspeed) < 0.0:
             raise ValueError(f"turbulence.airspeed must be >= 0, got {self.airspeed!r}")
-        if _finite("turbulence.dt", self.dt) <= 0.0:
-            raise ValueError(f"turbulence.dt must be > 0, got {self.dt!r}")
+        if _finite("turbulence.dt", self.dt) < GUST_DT_MIN:
+            # the simulator steps at 2 ms and interpolates the gusts linearly: finer samples add
+            # nothing but memory and reset time (1e-7 s asked for 10^8 samples per episode)
+            raise ValueError(f"turbulence.dt must be >= {GUST_DT_MIN} s (the physics step is 0.002 s), got {self.dt!r}")
 
     def sample(self, rng: np.random.Generator, duration: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
         w, _ = self.base.sample(rng, duration)

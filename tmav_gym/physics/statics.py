@@ -371,6 +371,48 @@ def static_tether(top, params: np.ndarray, n_nodes: int) -> np.ndarray:
     return best
 
 
+def following_velocities(interior: np.ndarray, top: np.ndarray, top_velocity: np.ndarray, l_u: float,
+                         node_mass: float, damping: float, follow_time: float, ground: bool = True) -> np.ndarray:
+    """Velocities (n-2, 3) of the interior nodes of a tether at rest in its static shape after its
+    dampers (eq 10) have pulled it along for ``follow_time`` (s) behind a vehicle end moving at
+    ``top_velocity`` (m/s), the anchor fixed and nodes lying on the ground held still.
+
+    A start with every node at rest while the vehicle moves stretches the last element at the
+    vehicle's speed, and its damper (d = 650 kg/s) pulls with hundreds of newtons at t = 0. One
+    implicit step of the damped nodes from rest gives the velocities instead: the minimiser of
+    ``sum_j (m_j / follow_time) |u_j|^2 + d sum_e rate_e(u)^2`` over the taut elements' stretching
+    rates ``rate_e = (u_{e+1} - u_e) . t_e``. Where the tether can follow without stretching (a
+    hanging or draped shape) its elements start at their static tension; a nearly straight taut
+    tether could only follow by whipping sideways, and there it starts stretching, as it would.
+    """
+    nodes = np.vstack([np.zeros(3), np.asarray(interior, dtype=np.float64).reshape(-1, 3), top])
+    ne = nodes.shape[0] - 1
+    nf = ne - 1
+    u = np.zeros((nf, 3))
+    free = nodes[1:-1, 2] > 0.0 if ground else np.ones(nf, dtype=bool)
+    n_free = int(free.sum())
+    if n_free == 0:
+        return u
+    col = np.cumsum(free) - 1  # column block of interior node j (when free)
+    d = np.diff(nodes, axis=0)
+    length = np.sqrt(np.einsum("ij,ij->i", d, d))
+    # rows: sqrt(d) rate_e (taut elements), then sqrt(m / follow_time) u (every free coordinate)
+    A = np.zeros((ne + 3 * n_free, 3 * n_free))
+    b = np.zeros(ne + 3 * n_free)
+    w_rate = math.sqrt(damping)
+    for e in np.flatnonzero(length > l_u):  # element e joins nodes e and e+1 (interior j = e-1, e)
+        t = w_rate * d[e] / length[e]
+        if e >= 1 and free[e - 1]:
+            A[e, 3 * col[e - 1]:3 * col[e - 1] + 3] -= t
+        if e < nf and free[e]:
+            A[e, 3 * col[e]:3 * col[e] + 3] += t
+        if e == ne - 1:
+            b[e] = -t @ top_velocity
+    A[ne:, :] = math.sqrt(node_mass / follow_time) * np.eye(3 * n_free)
+    u[free] = np.linalg.lstsq(A, b, rcond=None)[0].reshape(-1, 3)
+    return u
+
+
 @njit(cache=True, error_model="numpy")
 def ground_coil(L, ne):
     """Interior nodes of a tether lying slack on the ground in a circle through O (the vehicle at
