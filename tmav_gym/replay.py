@@ -28,6 +28,8 @@ Only ``time`` and ``position`` are required; every other entry is drawn/plotted 
   the ``sim_time`` timeline, plus a default blueprint (3D views beside a grid of plots that
   overlay all episodes).
 * :func:`read_recording` / :func:`read_component` load a ``.rrd`` back headless (tests, checks).
+* :func:`log_scene_static` / :func:`send_scene` log the 3D scene of an episode's steps; the live
+  view of ``render_mode="human"`` (:mod:`tmav_gym.render`) logs its scene with them too.
 
 ``rerun-sdk`` is imported lazily, inside the functions that need it, so ``import
 tmav_gym.replay`` works without it.
@@ -129,6 +131,18 @@ _EPISODE_COLORS = np.array(
 _COMPONENT_COLORS = np.array([(230, 60, 60), (60, 180, 75), (60, 110, 230), (200, 160, 30)], dtype=float)
 # Blue (low) -> light grey -> red (high): the end and mid points of matplotlib's "coolwarm".
 _COOLWARM = np.array([(59, 76, 192), (221, 221, 221), (180, 4, 38)], dtype=float)
+
+# Scene colours (RGB), shared with the live views of tmav_gym.render.
+GROUND_COLOR = [96, 104, 96]
+GRID_COLOR = [150, 160, 150]
+TARGET_COLOR = [40, 200, 60]
+ANCHOR_COLOR = [40, 40, 40]
+NODE_COLOR = [60, 60, 60]
+THRUST_COLOR = [255, 140, 0]
+WIND_COLOR = [0, 190, 220]
+ARM_COLORS = [[220, 40, 40]] + [[70, 70, 70]] * (N_ARMS - 1)  # arm 0 along X_B: red
+ROTOR_COLORS = [[90, 150, 230] if i % 2 == 0 else [230, 170, 60] for i in range(N_ARMS)]  # spin sense
+ROTOR_RADIUS = 0.35  # rotor disc radius per arm length
 
 
 # --------------------------------------------------------------------------------------------
@@ -338,6 +352,17 @@ def tension_colors(tension: np.ndarray, t_max: float, t_min: float = 0.0) -> np.
     return np.round(c).astype(np.uint8)
 
 
+def arm_tips(arm_length: float) -> np.ndarray:
+    """The rotor centres in the body frame (N_ARMS, 3), m: 45 deg apart, arm 0 along X_B."""
+    psi = np.arange(N_ARMS) * (2.0 * math.pi / N_ARMS)
+    return np.stack([arm_length * np.cos(psi), arm_length * np.sin(psi), np.zeros(N_ARMS)], axis=1)
+
+
+def grid_spacing(half_extent: float) -> float:
+    """Ground grid spacing (m): whole metres, at most about 40 cells across."""
+    return max(1.0, float(math.ceil(2 * half_extent / 40)))
+
+
 def _shade(rgb: np.ndarray, k: int) -> list[int]:
     """Episode ``k``'s variant of a colour: 0 as is, then alternately lighter/darker."""
     if k == 0:
@@ -492,6 +517,123 @@ def record_episodes(
     return path
 
 
+def log_scene_static(rr: Any, rec: Any, world: str, ep: dict[str, Any], *, color: list[int], half_extent: float) -> None:
+    """The parts of the 3D scene under ``world`` that do not move, and the styles of those that do.
+
+    ``ep`` is a normalised episode (``_normalize_episode``); only its constant entries are read
+    (a constant target, the anchor, the arm length, which entries are present)."""
+    rec.log(world, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    h = half_extent
+    rec.log(
+        f"{world}/ground",
+        rr.Boxes3D(
+            centers=[[0.0, 0.0, -0.01]],
+            half_sizes=[[h, h, 0.01]],
+            colors=[GROUND_COLOR],
+            fill_mode=rr.components.FillMode.Solid,
+        ),
+        static=True,
+    )
+    spacing = grid_spacing(h)
+    ticks = np.arange(-h, h + 0.5 * spacing, spacing)
+    grid = [[[x, -h, 0.002], [x, h, 0.002]] for x in ticks] + [[[-h, y, 0.002], [h, y, 0.002]] for y in ticks]
+    rec.log(f"{world}/grid", rr.LineStrips3D(grid, colors=[GRID_COLOR], radii=0.004), static=True)
+
+    target = ep["target"]
+    if target is not None:
+        if target.ndim == 1:
+            rec.log(f"{world}/target", rr.Points3D([target]), static=True)
+        rec.log(
+            f"{world}/target", rr.Points3D.from_fields(colors=[TARGET_COLOR], radii=0.08, labels=["target"]), static=True
+        )
+
+    nodes = ep["tether_nodes"]
+    if nodes is not None:
+        rec.log(
+            f"{world}/anchor",
+            rr.Points3D([nodes[0, 0]], colors=[ANCHOR_COLOR], radii=0.1, labels=["anchor"]),
+            static=True,
+        )
+        rec.log(f"{world}/tether", rr.LineStrips3D.from_fields(radii=0.012), static=True)
+        rec.log(f"{world}/tether/nodes", rr.Points3D.from_fields(radii=0.025, colors=[NODE_COLOR]), static=True)
+
+    arm = ep["arm_length"]
+    rec.log(f"{world}/vehicle", rr.TransformAxes3D(axis_length=0.6 * arm), static=True)
+    tips = arm_tips(arm)
+    rec.log(
+        f"{world}/vehicle/arms",
+        rr.LineStrips3D([[[0.0, 0.0, 0.0], tip] for tip in tips], colors=ARM_COLORS, radii=0.012),
+        static=True,
+    )
+    rec.log(
+        f"{world}/vehicle/rotors",
+        rr.Cylinders3D(
+            lengths=np.full(N_ARMS, 0.01),
+            radii=np.full(N_ARMS, ROTOR_RADIUS * arm),
+            centers=tips + [0.0, 0.0, 0.02],
+            colors=ROTOR_COLORS,
+        ),
+        static=True,
+    )
+    rec.log(
+        f"{world}/vehicle/hub",
+        rr.Boxes3D(half_sizes=[[0.15 * arm, 0.15 * arm, 0.05 * arm]], colors=[color], fill_mode="Solid"),
+        static=True,
+    )
+    if ep["thrust_vector"] is not None:
+        rec.log(f"{world}/thrust", rr.Arrows3D.from_fields(colors=[THRUST_COLOR], radii=0.015), static=True)
+    if ep["wind"] is not None:
+        rec.log(f"{world}/wind", rr.Arrows3D.from_fields(colors=[WIND_COLOR], radii=0.015), static=True)
+
+
+def send_scene(
+    rr: Any,
+    rec: Any,
+    world: str,
+    ep: dict[str, Any],
+    indexes: list[Any],
+    *,
+    thrust_scale: float,
+    wind_scale: float,
+    tension_max: float,
+) -> None:
+    """The moving parts of the 3D scene under ``world`` at the episode's ``T`` steps, one chunk per
+    entity on the time columns ``indexes``: a moving target, the tether, the body frame, the arrows."""
+    T = ep["T"]
+    pos = ep["position"]
+
+    def send(entity: str, columns: Any) -> None:
+        rec.send_columns(entity, indexes=indexes, columns=columns, strict=True)
+
+    target = ep["target"]
+    if target is not None and target.ndim == 2:
+        send(f"{world}/target", rr.Points3D.columns(positions=target))
+
+    nodes = ep["tether_nodes"]
+    if nodes is not None:
+        n = nodes.shape[1]
+        segments = np.stack([nodes[:, :-1], nodes[:, 1:]], axis=2).reshape(T * (n - 1), 2, 3)
+        if ep["element_tension"] is not None:
+            tension = ep["element_tension"]
+        elif ep["tether_tension"] is not None:
+            tension = np.repeat(ep["tether_tension"][:, None], n - 1, axis=1)
+        else:
+            tension = np.full((T, n - 1), np.nan)
+        colors = tension_colors(tension.reshape(-1), tension_max)
+        send(
+            f"{world}/tether",
+            rr.LineStrips3D.columns(strips=segments, colors=colors).partition(np.full(T, n - 1)),
+        )
+        send(f"{world}/tether/nodes", rr.Points3D.columns(positions=nodes.reshape(-1, 3)).partition(np.full(T, n)))
+
+    q_xyzw = ep["quaternion"][:, [1, 2, 3, 0]]  # rerun quaternions are (x, y, z, w)
+    send(f"{world}/vehicle", rr.Transform3D.columns(translation=pos, quaternion=q_xyzw))
+    if ep["thrust_vector"] is not None:
+        send(f"{world}/thrust", rr.Arrows3D.columns(vectors=ep["thrust_vector"] * thrust_scale, origins=pos))
+    if ep["wind"] is not None:
+        send(f"{world}/wind", rr.Arrows3D.columns(vectors=ep["wind"] * wind_scale, origins=pos))
+
+
 def _log_episode(
     rr: Any,
     rec: Any,
@@ -505,106 +647,17 @@ def _log_episode(
     half_extent: float,
     trail_points: int,
 ) -> None:
-    T = ep["T"]
     idx = [_time_column(rr, ep["time"])]
     world = f"/{name}/world"
     plots = f"/{name}/plots"
-    arm = ep["arm_length"]
-    pos = ep["position"]
     color = _episode_color(k)
 
     def send(entity: str, columns: Any) -> None:
         rec.send_columns(entity, indexes=idx, columns=columns, strict=True)
 
-    # ---- static scene ----------------------------------------------------------------------
-    rec.log(world, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    h = half_extent
-    rec.log(
-        f"{world}/ground",
-        rr.Boxes3D(
-            centers=[[0.0, 0.0, -0.01]],
-            half_sizes=[[h, h, 0.01]],
-            colors=[[96, 104, 96]],
-            fill_mode=rr.components.FillMode.Solid,
-        ),
-        static=True,
-    )
-    spacing = max(1.0, float(math.ceil(2 * h / 40)))
-    ticks = np.arange(-h, h + 0.5 * spacing, spacing)
-    grid = [[[x, -h, 0.002], [x, h, 0.002]] for x in ticks] + [[[-h, y, 0.002], [h, y, 0.002]] for y in ticks]
-    rec.log(f"{world}/grid", rr.LineStrips3D(grid, colors=[[150, 160, 150]], radii=0.004), static=True)
-
-    target = ep["target"]
-    if target is not None:
-        target_style = rr.Points3D.from_fields(colors=[[40, 200, 60]], radii=0.08, labels=["target"])
-        if target.ndim == 1:
-            rec.log(f"{world}/target", rr.Points3D([target]), static=True)
-        else:
-            send(f"{world}/target", rr.Points3D.columns(positions=target))
-        rec.log(f"{world}/target", target_style, static=True)
-
-    # ---- tether ----------------------------------------------------------------------------
-    nodes = ep["tether_nodes"]
-    if nodes is not None:
-        n = nodes.shape[1]
-        rec.log(
-            f"{world}/anchor",
-            rr.Points3D([nodes[0, 0]], colors=[[40, 40, 40]], radii=0.1, labels=["anchor"]),
-            static=True,
-        )
-        segments = np.stack([nodes[:, :-1], nodes[:, 1:]], axis=2).reshape(T * (n - 1), 2, 3)
-        if ep["element_tension"] is not None:
-            tension = ep["element_tension"]
-        elif ep["tether_tension"] is not None:
-            tension = np.repeat(ep["tether_tension"][:, None], n - 1, axis=1)
-        else:
-            tension = np.full((T, n - 1), np.nan)
-        colors = tension_colors(tension.reshape(-1), tension_max)
-        send(
-            f"{world}/tether",
-            rr.LineStrips3D.columns(strips=segments, colors=colors).partition(np.full(T, n - 1)),
-        )
-        rec.log(f"{world}/tether", rr.LineStrips3D.from_fields(radii=0.012), static=True)
-        send(f"{world}/tether/nodes", rr.Points3D.columns(positions=nodes.reshape(-1, 3)).partition(np.full(T, n)))
-        rec.log(f"{world}/tether/nodes", rr.Points3D.from_fields(radii=0.025, colors=[[60, 60, 60]]), static=True)
-
-    # ---- vehicle body ----------------------------------------------------------------------
-    q_xyzw = ep["quaternion"][:, [1, 2, 3, 0]]  # rerun quaternions are (x, y, z, w)
-    send(f"{world}/vehicle", rr.Transform3D.columns(translation=pos, quaternion=q_xyzw))
-    rec.log(f"{world}/vehicle", rr.TransformAxes3D(axis_length=0.6 * arm), static=True)
-    psi = np.arange(N_ARMS) * (2.0 * math.pi / N_ARMS)
-    tips = np.stack([arm * np.cos(psi), arm * np.sin(psi), np.zeros(N_ARMS)], axis=1)
-    arm_colors = [[220, 40, 40]] + [[70, 70, 70]] * (N_ARMS - 1)  # arm 0 along X_B: red
-    rec.log(
-        f"{world}/vehicle/arms",
-        rr.LineStrips3D([[[0.0, 0.0, 0.0], tip] for tip in tips], colors=arm_colors, radii=0.012),
-        static=True,
-    )
-    rotor_colors = [[90, 150, 230] if i % 2 == 0 else [230, 170, 60] for i in range(N_ARMS)]  # spin sense
-    rec.log(
-        f"{world}/vehicle/rotors",
-        rr.Cylinders3D(
-            lengths=np.full(N_ARMS, 0.01),
-            radii=np.full(N_ARMS, 0.35 * arm),
-            centers=tips + [0.0, 0.0, 0.02],
-            colors=rotor_colors,
-        ),
-        static=True,
-    )
-    rec.log(
-        f"{world}/vehicle/hub",
-        rr.Boxes3D(half_sizes=[[0.15 * arm, 0.15 * arm, 0.05 * arm]], colors=[color], fill_mode="Solid"),
-        static=True,
-    )
-
-    # ---- arrows and trail ------------------------------------------------------------------
-    if ep["thrust_vector"] is not None:
-        send(f"{world}/thrust", rr.Arrows3D.columns(vectors=ep["thrust_vector"] * thrust_scale, origins=pos))
-        rec.log(f"{world}/thrust", rr.Arrows3D.from_fields(colors=[[255, 140, 0]], radii=0.015), static=True)
-    if ep["wind"] is not None:
-        send(f"{world}/wind", rr.Arrows3D.columns(vectors=ep["wind"] * wind_scale, origins=pos))
-        rec.log(f"{world}/wind", rr.Arrows3D.from_fields(colors=[[0, 190, 220]], radii=0.015), static=True)
-    send(f"{world}/trail", rr.LineStrips3D.columns(strips=_trail_strips(rr, pos, trail_points)))
+    log_scene_static(rr, rec, world, ep, color=color, half_extent=half_extent)
+    send_scene(rr, rec, world, ep, idx, thrust_scale=thrust_scale, wind_scale=wind_scale, tension_max=tension_max)
+    send(f"{world}/trail", rr.LineStrips3D.columns(strips=_trail_strips(rr, ep["position"], trail_points)))
     rec.log(f"{world}/trail", rr.LineStrips3D.from_fields(colors=[color], radii=0.01), static=True)
 
     # ---- time series -----------------------------------------------------------------------
@@ -668,16 +721,27 @@ def _blueprint(rrb: Any, eps: Mapping[str, dict[str, Any]]) -> Any:
     return rrb.Blueprint(layout, rrb.TimePanel(timeline=TIMELINE), collapse_panels=False)
 
 
-def _open_viewer(path: Path) -> bool:
-    """Start the Rerun viewer on ``path`` (detached); print why not when it cannot. Returns success."""
+def viewer_executable() -> str | None:
+    """The Rerun viewer's executable, or None when there is none."""
     exe = shutil.which("rerun")
     if exe is None:  # the venv's bin/ is often not on PATH when python is run by its full path
         sibling = Path(sys.executable).with_name("rerun.exe" if os.name == "nt" else "rerun")
         exe = str(sibling) if sibling.exists() else None
+    return exe
+
+
+def has_display() -> bool:
+    """Whether a viewer window can open (on Linux: DISPLAY or WAYLAND_DISPLAY is set)."""
+    return not sys.platform.startswith("linux") or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _open_viewer(path: Path) -> bool:
+    """Start the Rerun viewer on ``path`` (detached); print why not when it cannot. Returns success."""
+    exe = viewer_executable()
     if exe is None:
         print(f"Rerun viewer not found (no 'rerun' executable); open the file later with: rerun {path}")
         return False
-    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+    if not has_display():
         print(f"No display (DISPLAY/WAYLAND_DISPLAY unset), not starting the viewer; open it with: rerun {path}")
         return False
     try:
