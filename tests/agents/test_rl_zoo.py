@@ -91,7 +91,8 @@ def test_train_and_eval_envs_get_the_same_keywords(trained):
     args = yaml.load((run / "args.yml").read_text(), Loader=yaml.UnsafeLoader)
     config = yaml.load((run / "config.yml").read_text(), Loader=yaml.UnsafeLoader)
     assert args["env_kwargs"] == EXPECTED and config["env_kwargs"] == EXPECTED
-    assert config["normalize"] and config["n_envs"] == 2 and config["policy_kwargs"] == "dict(net_arch=[128, 128], log_std_init=-2.0)"
+    assert config["normalize"] and config["n_envs"] == 2  # the file's entry, with the command line's overrides
+    assert config["policy_kwargs"] == "dict(net_arch=[128, 128], log_std_init=-2.0)"
     assert (run / "vecnormalize.pkl").exists() and (run.parent / f"{ENV_ID}.zip").exists()
 
 
@@ -131,6 +132,8 @@ def test_free_hover_entry_trains(tmp_path):
 
 @pytest.mark.slow
 def test_enjoy_uses_the_training_keywords(trained, tmp_path):
+    # rl_zoo3.enjoy imports requests (through load_from_hub), which rl_zoo3 2.9 does not declare
+    pytest.importorskip("requests", reason="rl_zoo3.enjoy needs requests: pip install requests")
     logs, _ = trained
     env_log = tmp_path / "envs.jsonl"
     proc = zoo("rl_zoo3.enjoy", "--algo", "ppo", "--env", ENV_ID, "--gym-packages", "tmav_gym", "-f", str(logs),
