@@ -4,9 +4,9 @@
 #
 # The env keywords (the [env] tables of those files) go on the command line, as --env-kwargs:
 # rl_zoo3 2.9 passes an env_kwargs entry of this file to the training env only (the evaluation env
-# gets the defaults, i.e. direct action mode, and record_video reads --env-kwargs only), whereas
-# --env-kwargs reaches the training env, the evaluation env and, through the saved args.yml,
-# enjoy and record_video. --env-kwargs replaces the env_kwargs below as a whole; the placeholder
+# gets the defaults, i.e. direct action mode, and record_video reads only the run's args.yml),
+# whereas --env-kwargs reaches the training env, the evaluation env and, through the run's
+# args.yml, enjoy and record_video. --env-kwargs replaces the env_kwargs below as a whole; the placeholder
 # there makes a run without it stop at once (the env rejects the action_mode) instead of
 # training on the defaults.
 #
