@@ -15,8 +15,6 @@ from pathlib import Path
 import pytest
 import yaml
 
-pytest.importorskip("rl_zoo3")
-
 ROOT = Path(__file__).resolve().parents[2]
 CONF = "configs/rl_zoo/ppo.yml"  # relative, as in the documented command (run from the repo root)
 ENV_ID = "TetheredHover-v0"
@@ -132,8 +130,8 @@ def test_free_hover_entry_trains(tmp_path):
 
 @pytest.mark.slow
 def test_enjoy_uses_the_training_keywords(trained, tmp_path):
-    # rl_zoo3.enjoy imports requests (through load_from_hub), which rl_zoo3 2.9 does not declare
-    pytest.importorskip("requests", reason="rl_zoo3.enjoy needs requests: pip install requests")
+    # rl_zoo3.enjoy imports requests (through load_from_hub), which rl_zoo3 2.9 does not declare:
+    # the zoo extra installs it
     logs, _ = trained
     env_log = tmp_path / "envs.jsonl"
     proc = zoo("rl_zoo3.enjoy", "--algo", "ppo", "--env", ENV_ID, "--gym-packages", "tmav_gym", "-f", str(logs),
