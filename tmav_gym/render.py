@@ -10,15 +10,18 @@ Rerun view (``"human"``).
 make a renderer, so matplotlib and rerun cost nothing with ``render_mode=None``.
 
 The scene: the ground, the anchor at the origin, the target ``r_d``, the tether through its
-nodes with each element coloured by its axial force (blue 0 N, grey, red at the vehicle's weight
-``m g``), the octocopter's 8 arms and rotor discs at their true size turned by the attitude
-quaternion, the thrust vector (4 arm lengths per ``m g``) and the wind at the vehicle
-(``WIND_SCALE``) as arrows from it.
+nodes with each element coloured by its axial force (``element_tension``; blue 0 N, grey, red at
+the vehicle's weight ``m g``), the octocopter's 8 arms (arm 0 along X_B, red) and rotor discs
+turned by the attitude quaternion, and the thrust vector (``THRUST_SCALE``) and the wind at the
+vehicle (``WIND_SCALE``) as arrows from it.
 
 ``"rgb_array"``: a fixed perspective camera frames the anchor and the target with room around
-them. The few lines and polygons of the scene are projected in numpy onto a 2D matplotlib Axes
-(Agg canvas, no pyplot) and drawn over a background rendered once, which is about twice as fast
-as mplot3d and keeps full control of the view (docs/rendering.md has the figures).
+them; the octocopter is drawn ``VEHICLE_SCALE`` times its size (its 0.31 m arms would be 9 px
+at 480 px); a text line gives the time, the RMS error (eq 26) and the tension at the vehicle.
+The few lines and polygons of the scene are projected in numpy onto a 2D matplotlib Axes (Agg
+canvas, no pyplot) and drawn over a background rendered once: several times faster than
+mplot3d, which also sorts whole collections by depth and drew the ground over the tether
+(docs/rendering.md has the figures).
 
 ``"human"``: the scene streams to the Rerun viewer with the entity layout of
 :mod:`tmav_gym.replay` (``/env/world/...``) on the timelines ``frame`` (one per call, so the view
@@ -106,7 +109,7 @@ class Camera:
         right = np.cross(forward, [0.0, 0.0, 1.0])
         right /= np.linalg.norm(right)
         up = np.cross(right, forward)
-        self.axes = np.stack([right, up, forward])  # rows: camera frame in world coordinates
+        self.rotation = np.stack([right, up, forward])  # world -> camera frame (rows: its axes)
         corners = np.array([[x, y, z] for x in (-half_width, half_width) for y in (-half_width, half_width)
                             for z in (0.0, height)])
         uv = self._image_plane(corners)
@@ -119,7 +122,7 @@ class Camera:
         self.row0 = top + 0.5 * (height_px - margin - top) + self.scale * mid[1]
 
     def _image_plane(self, points: np.ndarray) -> np.ndarray:
-        c = (np.asarray(points, dtype=float) - self.eye) @ self.axes.T
+        c = (np.asarray(points, dtype=float) - self.eye) @ self.rotation.T
         return c[:, :2] / c[:, 2:3]
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
@@ -131,11 +134,59 @@ def _rgb(color: list[int]) -> tuple[float, float, float]:
     return tuple(c / 255.0 for c in color)
 
 
+class _TextLine:
+    """One line of labelled numbers in a monospaced font, at pixel (x, y) of the frame.
+
+    The labels are drawn into the background; each frame pastes the numbers' characters from
+    cells rendered once, over the figure's face colour (laying out and rendering text at every
+    draw would cost matplotlib about as much as the whole rest of a frame)."""
+
+    CHARACTERS = "0123456789.- nafi"  # what fixed-point numbers print, NaN and inf included
+
+    def __init__(self, ax: Any, fields: list[tuple[str, str, str]], x: float, y: float, size: float, face: Any):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        style = {"fontsize": size, "family": "DejaVu Sans Mono", "va": "top", "ha": "left"}
+        self.formats = [fmt for _, fmt, _ in fields]
+        widths = [len(fmt.format(0.0)) for fmt in self.formats]
+        ax.text(x, y, "".join(label + " " * w + unit for (label, _, unit), w in zip(fields, widths)), **style)
+        probe = ax.text(0.0, 0.0, "0" * 40, **style)
+        advance = probe.get_window_extent(ax.figure.canvas.get_renderer()).width / 40  # px per character
+        probe.remove()
+        self.cell = (math.ceil(1.5 * size), math.ceil(advance))  # (rows, columns) of one character
+        self.columns = []  # per field, the left pixel column of each character of its number
+        offset = 0  # characters
+        for (label, _, unit), w in zip(fields, widths):
+            offset += len(label)
+            self.columns.append([int(x + round((offset + k) * advance)) for k in range(w)])
+            offset += w + len(unit)
+        self.row = int(y)
+        # the cells: the characters side by side, one cell plus a gap apart, rendered like the labels
+        rows, cols = self.cell
+        pitch = cols + 2
+        strip = Figure(figsize=(len(self.CHARACTERS) * pitch / 72.0, rows / 72.0), dpi=72, facecolor=face)
+        canvas = FigureCanvasAgg(strip)
+        for k, ch in enumerate(self.CHARACTERS):
+            strip.text(k * pitch / strip.bbox.width, 1.0, ch, **style)
+        canvas.draw()
+        image = np.asarray(canvas.buffer_rgba())[:, :, :3]
+        self.cells = {ch: image[:, k * pitch:k * pitch + cols].copy() for k, ch in enumerate(self.CHARACTERS)}
+
+    def paste(self, frame: np.ndarray, values: tuple[float, ...]) -> None:
+        rows, cols = self.cell
+        blank = self.cells[" "]
+        for fmt, columns, value in zip(self.formats, self.columns, values):
+            for col, ch in zip(columns, fmt.format(float(value))):  # a wider number loses its last characters
+                frame[self.row:self.row + rows, col:col + cols] = self.cells.get(ch, blank)
+
+
 class FrameRenderer:
     """``render_mode="rgb_array"``: ``renderer(info)`` -> a new (height, width, 3) uint8 frame.
 
-    The figure is built once: the static scene (sky, ground, grid, axes, anchor, target, tension
-    ramp) is drawn into a background, and each frame restores it and draws only the moving artists."""
+    The figure is built once: the static scene (sky, ground, grid, axes, anchor, tension ramp,
+    labels) is drawn into a background, and each frame restores it, draws only the moving artists
+    and pastes the text line's numbers."""
 
     def __init__(self, settings: Any, width: int, height: int):
         from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -192,22 +243,14 @@ class FrameRenderer:
         arrow = {"arrowstyle": "-|>", "mutation_scale": 12 * px, "lw": 2.0 * px, "shrinkA": 0, "shrinkB": 0}
         self.thrust = FancyArrowPatch((0, 0), (1, 1), color=_rgb(replay.THRUST_COLOR), **arrow)
         self.wind = FancyArrowPatch((0, 0), (1, 1), color=_rgb(replay.WIND_COLOR), **arrow)
-        # the text line: its labels in the background, only the numbers drawn each frame (glyphs are
-        # the costliest part of a frame); a monospaced font keeps both in the same columns
-        fields = [("t ", "{:6.2f}", " s"), ("   RMS error ", "{:6.3f}", " m")]
-        if scene.tethered:
-            fields.append(("   tension ", "{:5.1f}", " N"))
-        width = [len(fmt.format(0.0)) for _, fmt, _ in fields]
-        text = {"fontsize": 12 * px, "family": "DejaVu Sans Mono", "va": "top", "ha": "left"}
-        ax.text(8 * px, 8 * px, "".join(lab + " " * w + unit for (lab, _, unit), w in zip(fields, width)), **text)
-        self.number_format = "".join(" " * len(lab) + fmt + " " * len(unit) for lab, fmt, unit in fields)
-        self.text = ax.text(8 * px, 8 * px, "", **text)
-        self.moving = [self.shadow, self.tether, self.nodes, self.rotors, self.arms, self.target, self.thrust, self.wind,
-                       self.text]
+        self.moving = [self.shadow, self.tether, self.nodes, self.rotors, self.arms, self.target, self.thrust, self.wind]
         for artist in self.moving:
-            if artist is not self.text:
-                ax.add_artist(artist)
+            ax.add_artist(artist)
             artist.set_animated(True)  # left out of the background
+        fields = [("t ", "{:7.2f}", " s"), ("  RMS error ", "{:6.3f}", " m")]
+        if scene.tethered:
+            fields.append(("  tension ", "{:6.1f}", " N"))
+        self.text = _TextLine(ax, fields, 8 * px, 8 * px, 12 * px, self.fig.get_facecolor())
         self.canvas.draw()
         self.background = self.canvas.copy_from_bbox(self.fig.bbox)
         arm = VEHICLE_SCALE * scene.arm_length  # m, as drawn
@@ -251,13 +294,13 @@ class FrameRenderer:
         self.rotors.set_verts(rotors)
         self._arrow(self.thrust, pos, np.asarray(info["thrust_vector"], dtype=float) * THRUST_SCALE)
         self._arrow(self.wind, pos, np.asarray(info["wind"], dtype=float) * WIND_SCALE)
-        self.text.set_text(self.number_format.format(float(info["time"]), float(info["rms_error"]),
-                                                     float(info["tether_tension"])))
 
         self.canvas.restore_region(self.background)
         for artist in self.moving:
             self.ax.draw_artist(artist)
-        return np.array(self.canvas.buffer_rgba())[:, :, :3]
+        frame = np.array(self.canvas.buffer_rgba())[:, :, :3]
+        self.text.paste(frame, (info["time"], info["rms_error"], info["tether_tension"]))
+        return frame
 
     def _arrow(self, arrow: Any, origin: np.ndarray, vector: np.ndarray) -> None:
         a, b = self.camera([origin, origin + vector])
