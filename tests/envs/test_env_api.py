@@ -25,9 +25,14 @@ REPLAY_KEYS = ("time", "position", "quaternion", "target", "tether_nodes", "teth
                               "action_mode": "residual", "turbulence": "light"}),
     ],
 )
-def test_gymnasium_check_env_no_warnings(warm, env_id, kwargs):
+def test_gymnasium_check_env_no_warnings(warm, env_id, kwargs, tmp_path, monkeypatch):
+    """Also the render check: check_env makes the env again in every declared render mode; headless,
+    human mode writes its Rerun stream to a file."""
     from gymnasium.utils.env_checker import check_env
 
+    from tmav_gym.render import RERUN_SAVE
+
+    monkeypatch.setenv(RERUN_SAVE, str(tmp_path / "human.rrd"))
     env = gym.make(env_id, **kwargs)
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
