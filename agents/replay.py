@@ -132,20 +132,15 @@ def _element_tension(state: np.ndarray, p: np.ndarray, n: int) -> np.ndarray:
 
 
 def _element_tension_from_nodes(nodes: np.ndarray, prev_nodes: np.ndarray | None, dt: float, p: np.ndarray) -> np.ndarray:
-    """The same law from node positions only: elongation rate by a backward difference."""
-    from tmav_gym.physics.params import P_DAMPING, P_EA, P_TENSION_ONLY, P_TETHER_LENGTH
+    """The same law from node positions only: the elongation rate by a backward difference of the
+    element lengths (closer to the true rate than differenced node velocities)."""
+    from tmav_gym.physics.tether import tether_tension
 
-    ne = nodes.shape[0] - 1
-    l_u = p[P_TETHER_LENGTH] / ne
     length = np.linalg.norm(np.diff(nodes, axis=0), axis=1)
-    rate = np.zeros(ne)
+    rate = np.zeros_like(length)
     if prev_nodes is not None and dt > 0:
         rate = (length - np.linalg.norm(np.diff(prev_nodes, axis=0), axis=1)) / dt
-    strain = (length - l_u) / l_u
-    force = p[P_EA] * strain + p[P_DAMPING] * rate
-    if p[P_TENSION_ONLY] != 0.0:
-        force = np.where(strain > 0.0, force, 0.0)
-    return np.maximum(force, 0.0)
+    return np.maximum(tether_tension(length, rate, p), 0.0)
 
 
 def play(spec: str, *, config: str = "tethered", wind: Any = "paper-9", seed: int = 0,
