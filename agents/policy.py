@@ -7,25 +7,95 @@
 - a PPO policy saved by ``train_ppo.py`` (a directory with ``model.zip``, ``vecnormalize.pkl``
   and ``record.json``).
 
-Each policy says which env keywords it needs (``env_kwargs``), e.g. its action mode.
+Each policy says which env keywords it needs (``env_kwargs``), e.g. its action mode, and which
+configuration it was trained for (``trained_for``: "free", "tethered", or None for either).
+
+A saved policy that cannot be used raises ``PolicyError`` (or ``FileNotFoundError``); without
+stable-baselines3 and torch it raises ``MissingExtraError``. ``USER_ERRORS`` are the errors that
+``tmav train`` and ``tmav evaluate`` answer in one line.
 """
 
 from __future__ import annotations
 
+import importlib
 import json
+import pickle
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from tmav_gym.config import ConfigError
 from tmav_gym.control.integral import IntegralFeedforwardController
 
 POLICY_FILES = ("model.zip", "vecnormalize.pkl", "record.json")
+TRAIN_EXTRA = "pip install 'tmav-gym[train]'"
+
+
+class PolicyError(ValueError):
+    """A saved policy or model that cannot be used as asked: unreadable, or trained for another env."""
+
+
+class MissingExtraError(ImportError):
+    """A module of the ``train`` extra (stable-baselines3, torch, ...) is not installed."""
+
+
+# mistakes in what a command was given (configs, paths, policies) or in what is installed: answered
+# in one line with exit code 2; anything else is a bug and keeps its traceback
+USER_ERRORS = (ConfigError, PolicyError, MissingExtraError, OSError)
+
+
+def require_train_extra(*modules: str) -> None:
+    """Raise ``MissingExtraError`` naming the extra to install if one of ``modules`` does not import."""
+    for name in modules:
+        try:
+            importlib.import_module(name)
+        except ImportError as exc:
+            raise MissingExtraError(f"{name} is not installed ({exc}): {TRAIN_EXTRA}") from exc
+
+
+def _reason(exc: Exception) -> str:
+    return str(exc).partition("\n")[0] or type(exc).__name__
+
+
+def read_record(path: Path) -> dict:
+    """A saved policy's ``record.json``; one that is not JSON raises ``PolicyError``."""
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise PolicyError(f"{path}: not a record written by tmav train ({exc})") from exc
+
+
+def load_model(path: str | Path, **kwargs):
+    """``PPO.load``; a file that is no readable SB3 model (or not for ``env``) raises ``PolicyError``."""
+    require_train_extra("stable_baselines3")
+    from stable_baselines3 import PPO
+
+    try:
+        return PPO.load(path, **kwargs)
+    except (ValueError, pickle.UnpicklingError, EOFError) as exc:
+        raise PolicyError(f"{path}: cannot be loaded as a PPO model ({_reason(exc)})") from exc
+
+
+def load_normalization(path: str | Path, venv=None):
+    """``VecNormalize.load`` of the observation/reward statistics, wrapping ``venv`` when given;
+    unreadable statistics (or statistics for another observation shape) raise ``PolicyError``.
+    Without an env they still normalise observations, all that a policy needs to act."""
+    require_train_extra("stable_baselines3")
+    try:
+        with open(path, "rb") as fh:
+            norm = pickle.load(fh)
+        if venv is not None:
+            norm.set_venv(venv)  # asserts the observation shape
+    except (pickle.UnpicklingError, EOFError, ValueError, AssertionError) as exc:
+        raise PolicyError(f"{path}: cannot be loaded as VecNormalize statistics ({_reason(exc)})") from exc
+    return norm
 
 
 class PaperPolicy:
     name = "paper"
     env_kwargs: dict[str, Any] = {"action_mode": "residual"}
+    trained_for = None
 
     def start(self, vec_env) -> None:
         pass
@@ -39,6 +109,7 @@ class IntegralFeedforwardPolicy:
 
     name = "paper+I+FF"
     env_kwargs: dict[str, Any] = {"action_mode": "direct", "attitude_obs": "matrix"}
+    trained_for = None
 
     def start(self, vec_env) -> None:
         s = vec_env.settings
@@ -74,23 +145,21 @@ class PPOPolicy:
         path = Path(path)
         missing = [f for f in POLICY_FILES if not (path / f).exists()]
         if missing:
-            raise FileNotFoundError(f"{path}: not a saved policy (missing {', '.join(missing)})")
+            raise FileNotFoundError(f"{path}: not a saved policy (missing {', '.join(missing)}); "
+                                    "a policy is paper, paper+I+FF or a directory written by tmav train")
         self.path = path
-        self.record = json.loads((path / "record.json").read_text())
+        self.record = read_record(path / "record.json")
         self.name = self.record.get("name", path.name)
         self.env_kwargs = dict(self.record["env_kwargs"])
-        self._model = None
-
-    def start(self, vec_env) -> None:
-        from stable_baselines3 import PPO
-        from stable_baselines3.common.vec_env import VecNormalize
-
-        check_layout(self.record, vec_env)
-        if self._model is None:
-            self._model = PPO.load(self.path / "model.zip", device="cpu")
-        self._norm = VecNormalize.load(str(self.path / "vecnormalize.pkl"), vec_env)
+        self.trained_for = "tethered" if self.record.get("tethered", True) else "free"
+        # loaded now, so that an unreadable file is said before any episode runs
+        self._model = load_model(path / "model.zip", device="cpu")
+        self._norm = load_normalization(path / "vecnormalize.pkl")
         self._norm.training = False
         self._norm.norm_reward = False
+
+    def start(self, vec_env) -> None:
+        check_layout(self.record, vec_env)
 
     def act(self, vec_env, obs: np.ndarray, dones: np.ndarray | None = None) -> np.ndarray:
         action, _ = self._model.predict(self._norm.normalize_obs(obs), deterministic=True)
@@ -112,14 +181,14 @@ def check_layout(record: dict, vec_env) -> None:
             detail.append(f"the env adds {extra}")
         if not detail:
             detail.append("same entries in another order")
-        raise ValueError(
+        raise PolicyError(
             f"policy {record.get('name')!r} was trained on a {len(want_obs)}-entry observation, "
             f"the env gives {len(have_obs)} entries: {'; '.join(detail)}"
         )
     if record["action_mode"] != s.action_mode:
-        raise ValueError(f"policy {record.get('name')!r} expects action_mode={record['action_mode']!r}, the env has {s.action_mode!r}")
+        raise PolicyError(f"policy {record.get('name')!r} expects action_mode={record['action_mode']!r}, the env has {s.action_mode!r}")
     if tuple(record["action_shape"]) != tuple(vec_env.action_space.shape):
-        raise ValueError(f"policy {record.get('name')!r} expects actions of shape {record['action_shape']}, the env takes {vec_env.action_space.shape}")
+        raise PolicyError(f"policy {record.get('name')!r} expects actions of shape {record['action_shape']}, the env takes {vec_env.action_space.shape}")
 
 
 def load_policy(spec: str):

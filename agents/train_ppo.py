@@ -1,7 +1,7 @@
 """Train a PPO agent (stable-baselines3) on the batched tethered-hover env.
 
     python agents/train_ppo.py configs/train_residual_tethered.toml
-    tmav train configs/train_residual_tethered.toml [--out DIR] [--timesteps N] [--resume CKPT.zip] [--ship DIR]
+    tmav train configs/train_residual_tethered.toml [--out DIR] [--timesteps N] [--resume RUN] [--ship DIR] [--force]
 
 Read top to bottom: config -> vectorised env with observation/reward normalisation -> PPO ->
 callbacks (periodic evaluation on held-out seeds, checkpoints) -> learn -> save the policy
@@ -14,10 +14,21 @@ directory that ``agents/evaluate.py`` and ``tmav evaluate`` load:
     DIR/learning_curve.png evaluation RMS error (eq 26) against environment steps
     DIR/tb/                TensorBoard logs;  DIR/checkpoints/  periodic checkpoints
 
-``--ship DIR`` also copies the policy files (not the logs and checkpoints) to DIR, e.g.
-``agents/policies/residual_tethered``: that is how the shipped policies were made.
-Ctrl-C stops training and still writes the policy directory from the current weights.
-Runs on the CPU by default (``[ppo] device``).
+An existing non-empty output directory is refused unless ``--force`` is given (or it is the
+policy directory being resumed). ``--ship DIR`` also copies the policy files (not the logs and
+checkpoints) to DIR, e.g. ``agents/policies/residual_tethered``, over what is there: that is how
+the shipped policies were made.
+
+Ctrl-C stops training, still writes the policy directory from the current weights, and exits with
+code 130. ``--resume`` continues from a policy directory (what Ctrl-C leaves, or its model.zip) or
+from a checkpoint ``DIR/checkpoints/ppo_N_steps.zip``; record.json and the learning curve keep the
+earlier run's evaluations (up to the model's steps) before the new ones. ``total_timesteps``
+(``--timesteps``) is the number of environment steps the model has at the end: a resumed run
+trains only the remainder, and nothing when the model has them already.
+
+A mistake in what the command is given (config, paths, a model that cannot be loaded, a missing
+``train`` extra) is answered in one line with exit code 2. Runs on the CPU by default
+(``[ppo] device``).
 """
 
 from __future__ import annotations
@@ -26,12 +37,23 @@ import argparse
 import json
 import os
 import platform
+import re
 import shutil
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+from tmav_gym.config import ConfigError
+
+try:
+    from agents.policy import (USER_ERRORS, check_layout, load_model, load_normalization, read_record,
+                               require_train_extra)
+except ImportError:  # run as a script: python agents/train_ppo.py
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from agents.policy import (USER_ERRORS, check_layout, load_model, load_normalization, read_record,
+                               require_train_extra)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -74,23 +96,71 @@ PPO_DEFAULTS = {
     "zero_init_action": False,
 }
 RUN_DEFAULTS = {"seed": 0, "eval_every": 100_000, "eval_episodes": 64, "checkpoint_every": 250_000, "name": None}
+# [ppo] / [run] values that must be > 0
+POSITIVE = {"total_timesteps", "num_envs", "n_steps", "batch_size", "n_epochs", "learning_rate", "eval_every",
+            "eval_episodes", "checkpoint_every"}
+# a [ppo] / [run] value is of its default's kind: default's type -> (accepted types, what to say)
+KINDS = {bool: ((bool,), "true or false"), int: ((int,), "an integer"), float: ((int, float), "a number"),
+         str: ((str,), "a string"), type(None): ((str,), "a string"),
+         list: ((list, dict), "a list of layer sizes or a table {pi = [...], vf = [...]}")}
 
 
 def load_train_config(path: str | Path) -> dict:
-    """``[env]`` (TetheredHover keywords), ``[ppo]`` and ``[run]`` tables; unknown keys are errors."""
+    """``[env]`` (TetheredHover keywords), ``[ppo]`` and ``[run]`` tables. An unknown section or key,
+    a value of the wrong kind or a bad env value raises ``ConfigError`` naming it."""
+    from tmav_gym.envs import DEFAULTS as ENV_DEFAULTS
+    from tmav_gym.envs._settings import build_settings
+
     with open(path, "rb") as fh:
-        raw = tomllib.load(fh)
+        try:
+            raw = tomllib.load(fh)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{path}: not valid TOML ({exc})") from exc
     unknown = set(raw) - {"env", "ppo", "run"}
     if unknown:
-        raise ValueError(f"{path}: unknown section(s) {sorted(unknown)}; known: env, ppo, run")
+        raise ConfigError(f"{path}: unknown section(s) {sorted(unknown)}; known: env, ppo, run")
     cfg = {"env": dict(raw.get("env", {})), "ppo": dict(PPO_DEFAULTS), "run": dict(RUN_DEFAULTS)}
+    for key in cfg["env"]:
+        if key != "config" and key not in ENV_DEFAULTS:
+            raise ConfigError(f"{path}: unknown key env.{key}; known: config, {', '.join(sorted(ENV_DEFAULTS))}")
     for section in ("ppo", "run"):
         for key, value in raw.get(section, {}).items():
             if key not in cfg[section]:
-                raise ValueError(f"{path}: unknown key {section}.{key}; known: {', '.join(cfg[section])}")
+                raise ConfigError(f"{path}: unknown key {section}.{key}; known: {', '.join(cfg[section])}")
+            types, kind = KINDS[type(cfg[section][key])]
+            if not isinstance(value, types) or (isinstance(value, bool) and bool not in types):
+                raise ConfigError(f"{path}: {section}.{key} must be {kind}, got {value!r}")
+            if key in POSITIVE and not value > 0:
+                raise ConfigError(f"{path}: {section}.{key} must be > 0, got {value!r}")
             cfg[section][key] = value
+    try:  # the env's own checks of its values, before anything is trained or written
+        build_settings(**cfg["env"])
+    except ValueError as exc:
+        raise ConfigError(f"{path}: {exc}") from exc
     cfg["run"]["name"] = cfg["run"]["name"] or Path(path).stem.removeprefix("train_")
     return cfg
+
+
+CHECKPOINT = re.compile(r"ppo_(\d+)_steps\.zip")  # CheckpointCallback's names, beside ppo_vecnormalize_N_steps.pkl
+
+
+def resume_files(path: str | Path) -> tuple[Path, Path, Path | None]:
+    """The model, its normalisation statistics and the record.json with the earlier evaluations
+    (None when the run never wrote one) of a policy directory, its model.zip, or a checkpoint."""
+    model = Path(path) / "model.zip" if Path(path).is_dir() else Path(path)
+    checkpoint = CHECKPOINT.fullmatch(model.name)
+    if checkpoint:
+        stats = model.with_name(f"ppo_vecnormalize_{checkpoint[1]}_steps.pkl")
+        record = model.parent.parent / "record.json" if model.parent.name == "checkpoints" else None
+        needed = [model, stats]
+    else:
+        stats, record = model.with_name("vecnormalize.pkl"), model.with_name("record.json")
+        needed = [model, stats, record]
+    missing = [str(f) for f in needed if not f.exists()]
+    if missing:
+        raise FileNotFoundError(f"--resume {path}: missing {', '.join(missing)}; resume from a policy directory, "
+                                "its model.zip or a checkpoint DIR/checkpoints/ppo_N_steps.zip")
+    return model, stats, record if record is not None and record.exists() else None
 
 
 def make_vec_env(num_envs: int, env_kwargs: dict, seed: int):
@@ -146,63 +216,83 @@ def plot_learning_curve(out: Path, name: str, evaluations: list[dict], baseline_
 
 
 def train(config_path: str, out: str | None = None, timesteps: int | None = None, resume: str | None = None,
-          progress_bar: bool = True, verbose: int = 0) -> Path:
+          force: bool = False, progress_bar: bool = True, verbose: int = 0) -> Path | None:
+    """Train and save the policy directory; return it, or None when the resumed model already has
+    the steps asked for. Ctrl-C saves the directory, then raises KeyboardInterrupt again. A mistake
+    in what it is given raises one of ``USER_ERRORS`` before anything is written."""
+    require_train_extra("stable_baselines3", "tensorboard", "tqdm", "rich")
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
-    # 1. config
+    # 1. config, what to resume from, and an output directory that holds no other run
     cfg = load_train_config(config_path)
     env_kwargs, hp, run = cfg["env"], cfg["ppo"], cfg["run"]
     if timesteps is not None:
         hp["total_timesteps"] = int(timesteps)
     out_dir = Path(out or Path("runs") / run["name"])
-    out_dir.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(config_path, out_dir / "config.toml")
+    if resume is not None:
+        model_path, stats_path, record_path = resume_files(resume)
+    # resuming a policy directory into itself replaces it by its own continuation
+    in_place = resume is not None and (out_dir / "model.zip").resolve() == model_path.resolve()
+    if out_dir.is_dir() and any(out_dir.iterdir()) and not (force or in_place):
+        raise FileExistsError(f"{out_dir} already holds files: give another --out, or --force to overwrite them")
 
     # 2. the batched env, with observation and reward normalisation
     vec = make_vec_env(hp["num_envs"], env_kwargs, TRAIN_SEED_BASE * run["seed"])
-    if resume:
-        # CheckpointCallback writes ppo_N_steps.zip beside ppo_vecnormalize_N_steps.pkl
-        stats = Path(resume).with_name(Path(resume).stem.replace("ppo_", "ppo_vecnormalize_", 1) + ".pkl")
-        norm = VecNormalize.load(str(stats), vec)
+
+    # 3. PPO: new, or resumed with its steps, statistics and the evaluations made up to its steps
+    earlier: list[dict] = []
+    if resume is not None:
+        record = read_record(record_path) if record_path else None
+        if record:
+            check_layout(record, vec)
+        norm = load_normalization(stats_path, vec)
+        model = load_model(model_path, env=norm, device=hp["device"], tensorboard_log=str(out_dir / "tb"))
+        if record:
+            earlier = [e for e in record["evaluations"] if e["timesteps"] <= model.num_timesteps]
     else:
         norm = VecNormalize(vec, norm_obs=True, norm_reward=True, gamma=hp["gamma"])
-
-    # 3. PPO
-    ppo_kwargs = {k: hp[k] for k in ("n_steps", "batch_size", "n_epochs", "learning_rate", "gamma", "gae_lambda",
-                                     "clip_range", "ent_coef", "vf_coef", "max_grad_norm",
-                                     "normalize_advantage", "use_sde", "sde_sample_freq")}
-    # net_arch: a list gives the policy and the value function the same hidden layers; a table
-    # {pi = [...], vf = [...]} gives each its own ([] = linear in the normalised observation)
-    arch = hp["net_arch"]
-    net_arch = {k: list(v) for k, v in arch.items()} if isinstance(arch, dict) else list(arch)
-    policy_kwargs = {"net_arch": net_arch, "log_std_init": hp["log_std_init"]}
-    if resume:
-        model = PPO.load(resume, env=norm, device=hp["device"], tensorboard_log=str(out_dir / "tb"))
-    else:
+        ppo_kwargs = {k: hp[k] for k in ("n_steps", "batch_size", "n_epochs", "learning_rate", "gamma", "gae_lambda",
+                                         "clip_range", "ent_coef", "vf_coef", "max_grad_norm",
+                                         "normalize_advantage", "use_sde", "sde_sample_freq")}
+        # net_arch: a list gives the policy and the value function the same hidden layers; a table
+        # {pi = [...], vf = [...]} gives each its own ([] = linear in the normalised observation)
+        arch = hp["net_arch"]
+        net_arch = {k: list(v) for k, v in arch.items()} if isinstance(arch, dict) else list(arch)
+        policy_kwargs = {"net_arch": net_arch, "log_std_init": hp["log_std_init"]}
         model = PPO("MlpPolicy", norm, policy_kwargs=policy_kwargs, seed=run["seed"], device=hp["device"],
                     tensorboard_log=str(out_dir / "tb"), verbose=verbose, **ppo_kwargs)
         if hp["zero_init_action"]:
             with torch.no_grad():
                 model.policy.action_net.weight.zero_()
                 model.policy.action_net.bias.zero_()
+    remaining = hp["total_timesteps"] - model.num_timesteps  # only a resumed model can have them all
+    if remaining <= 0:
+        print(f"{resume}: the model already has {model.num_timesteps} steps, {hp['total_timesteps']} asked "
+              f"(--timesteps is the total): nothing to train")
+        return None
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if Path(config_path).resolve() != (out_dir / "config.toml").resolve():
+        shutil.copyfile(config_path, out_dir / "config.toml")
 
     # 4. callbacks: evaluation on validation seeds (logged and kept), checkpoints with normalisation
-    evaluations: list[dict] = []
+    evaluations = list(earlier)
+    # wall_s: seconds since the first run started (resumed from a checkpoint: as of its last evaluation before)
+    wall_before = earlier[-1]["wall_s"] if earlier else 0.0
 
     class Evaluate(BaseCallback):
         def __init__(self):
             super().__init__()
-            self.next_at = 0
+            self.next_at = earlier[-1]["timesteps"] + run["eval_every"] if earlier else 0
 
         def _on_step(self) -> bool:
             if self.num_timesteps >= self.next_at:
                 self.next_at = self.num_timesteps + run["eval_every"]
                 res = evaluate_rms(self.model, norm, env_kwargs, run["eval_episodes"], VALIDATION_SEED)
                 res["timesteps"] = int(self.num_timesteps)
-                res["wall_s"] = time.perf_counter() - t_start
+                res["wall_s"] = wall_before + time.perf_counter() - t_start
                 evaluations.append(res)
                 self.logger.record("eval/rms_mean", res["rms_mean"])
                 self.logger.record("eval/failure_rate", res["failure_rate"])
@@ -232,12 +322,12 @@ def train(config_path: str, out: str | None = None, timesteps: int | None = None
                            name_prefix="ppo", save_vecnormalize=True),
     ])
 
-    # 5. learn (Ctrl-C keeps what was learnt)
+    # 5. learn the remaining steps (Ctrl-C keeps what was learnt)
     t_start = time.perf_counter()
     interrupted = False
     try:
-        model.learn(hp["total_timesteps"], callback=callbacks, progress_bar=progress_bar,
-                    reset_num_timesteps=not resume, tb_log_name="ppo")
+        model.learn(remaining, callback=callbacks, progress_bar=progress_bar,
+                    reset_num_timesteps=resume is None, tb_log_name="ppo")
     except KeyboardInterrupt:
         interrupted = True
         print("\ninterrupted: saving the current policy", file=sys.stderr)
@@ -248,7 +338,7 @@ def train(config_path: str, out: str | None = None, timesteps: int | None = None
     norm.save(str(out_dir / "vecnormalize.pkl"))
     final = evaluate_rms(model, norm, env_kwargs, run["eval_episodes"], VALIDATION_SEED)
     final["timesteps"] = int(model.num_timesteps)
-    final["wall_s"] = wall
+    final["wall_s"] = wall_before + wall
     evaluations.append(final)
     baseline = evaluate_baseline(env_kwargs, run["eval_episodes"])
     s = vec.settings
@@ -262,8 +352,9 @@ def train(config_path: str, out: str | None = None, timesteps: int | None = None
         "ppo": hp,
         "seed": run["seed"],
         "timesteps": int(model.num_timesteps),
-        "wall_seconds": round(wall, 1),
+        "wall_seconds": round(wall_before + wall, 1),
         "interrupted": interrupted,
+        "resumed_from": None if resume is None else str(resume),
         "machine": {"cpu": _cpu(), "cores": os.cpu_count(), "python": platform.python_version()},
         "validation": {"seed": VALIDATION_SEED, "episodes": run["eval_episodes"], "paper_rms_mean": baseline},
         "evaluations": evaluations,
@@ -271,6 +362,8 @@ def train(config_path: str, out: str | None = None, timesteps: int | None = None
     plot_learning_curve(out_dir, run["name"], evaluations, baseline)
     print(f"saved {out_dir} ({model.num_timesteps} steps, {wall:.0f} s; validation RMS {final['rms_mean']:.4f} m, "
           f"paper's controller {baseline:.4f} m)")
+    if interrupted:
+        raise KeyboardInterrupt  # the caller still learns that training was stopped
     return out_dir
 
 
@@ -297,8 +390,10 @@ SHIPPED_FILES = ("model.zip", "vecnormalize.pkl", "record.json", "config.toml", 
 
 
 def ship(run_dir: str | Path, dest: str | Path) -> Path:
-    """Copy a trained policy's files (no logs, no checkpoints) to ``dest``."""
+    """Copy a trained policy's files (no logs, no checkpoints) to ``dest``, over what is there."""
     dest = Path(dest)
+    if dest.resolve() == Path(run_dir).resolve():  # trained into its shipped place already
+        return dest
     dest.mkdir(parents=True, exist_ok=True)
     for f in SHIPPED_FILES:
         shutil.copyfile(Path(run_dir) / f, dest / f)
@@ -310,19 +405,44 @@ def cli(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tmav train", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_arguments(parser)
     args = parser.parse_args(argv)
-    out = train(args.config, out=args.out, timesteps=args.timesteps, resume=args.resume, progress_bar=not args.no_progress)
-    if args.ship:
-        print(f"shipped to {ship(out, args.ship)}")
+    try:
+        out = train(args.config, out=args.out, timesteps=args.timesteps, resume=args.resume, force=args.force,
+                    progress_bar=not args.no_progress)
+        if out is not None and args.ship:
+            print(f"shipped to {ship(out, args.ship)}")
+    except USER_ERRORS as exc:
+        print(f"tmav train: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:  # the policy directory is saved (not shipped)
+        return 130  # 128 + SIGINT, as a shell reports a Ctrl-C
     return 0
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer > 0 (``1_000_000`` as in the configs)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("config", help="a training config, e.g. configs/train_residual_tethered.toml")
-    ap.add_argument("--out", help="output directory (default runs/NAME)")
-    ap.add_argument("--timesteps", type=int, help="override [ppo] total_timesteps")
-    ap.add_argument("--resume", help="a checkpoint .zip from DIR/checkpoints (its _vecnormalize.pkl beside it)")
+    ap.add_argument("--out", help="output directory (default runs/NAME); refused if it holds files, unless --force "
+                                  "or it is the policy directory given to --resume")
+    ap.add_argument("--force", action="store_true", help="train into --out even if it holds files (they are overwritten)")
+    ap.add_argument("--timesteps", type=positive_int, metavar="N",
+                    help="the TOTAL number of environment steps the model has at the end (default [ppo] "
+                         "total_timesteps); with --resume only the remainder is trained, none if the model has N already")
+    ap.add_argument("--resume", metavar="RUN",
+                    help="continue from a policy directory (what Ctrl-C saves), its model.zip, or a checkpoint "
+                         "DIR/checkpoints/ppo_N_steps.zip; record.json keeps the earlier evaluations")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
-    ap.add_argument("--ship", metavar="DIR", help="also copy the policy files to DIR (e.g. agents/policies/NAME)")
+    ap.add_argument("--ship", metavar="DIR", help="also copy the policy files to DIR (e.g. agents/policies/NAME), "
+                                                 "over a policy shipped there")
 
 
 if __name__ == "__main__":
