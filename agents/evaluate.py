@@ -10,6 +10,9 @@ Wind sets (the same episodes for every policy: seeds fix the wind and the start)
 - ``random``: ``--random-episodes`` random sinusoidal winds (the env's default distribution) from
   the test seed block, disjoint from every training and validation seed (``train_ppo.py``).
 
+Configurations (``--configs``): free and tethered. A saved policy runs in the one it was trained
+for; named in ``--policies`` with a ``--configs`` it was not trained for, it is refused.
+
 Per (policy, configuration, wind set, amplitude): mean episode RMS error (eq 26) with a 95 %
 confidence interval (1.96 standard errors), 90th percentile, and failure rate (episodes that
 terminated: crash, out of bounds, non-finite). Episodes run batched; results are deterministic
@@ -30,26 +33,16 @@ from pathlib import Path
 import numpy as np
 
 try:
-    from agents.policy import load_policy
-    from agents.train_ppo import TEST_SEED
+    from agents.policy import USER_ERRORS, PolicyError, load_policy
+    from agents.train_ppo import TEST_SEED, positive_int
 except ImportError:  # run as a script: python agents/evaluate.py
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from agents.policy import load_policy
-    from agents.train_ppo import TEST_SEED
+    from agents.policy import USER_ERRORS, PolicyError, load_policy
+    from agents.train_ppo import TEST_SEED, positive_int
 
 SHIPPED = Path(__file__).resolve().parent / "policies"
 PAPER_AMPLITUDES = (3.0, 5.0, 7.0, 9.0)
 PAPER_SEED = TEST_SEED + 500_000  # start offsets for the paper's cases
-
-
-def shipped_policies(config: str) -> list[str]:
-    """Saved policies under agents/policies trained for this configuration (free / tethered)."""
-    out = []
-    for d in sorted(SHIPPED.glob("*/record.json")):
-        rec = json.loads(d.read_text())
-        if ("tethered" if rec.get("tethered", True) else "free") == config:
-            out.append(str(d.parent))
-    return out
 
 
 def run_episodes(policy, config: str, wind, seed: int, episodes: int) -> tuple[np.ndarray, np.ndarray]:
@@ -85,22 +78,36 @@ def summarise(rms: np.ndarray, failed: np.ndarray) -> dict:
     }
 
 
-def evaluate(policies: list[str] | None = None, configs=("free", "tethered"), paper_episodes: int = 16,
+def planned_runs(policies: list[str] | None = None, configs: list[str] | None = None) -> list[tuple]:
+    """The (policy, configuration) pairs to run, every policy loaded first so that a bad one is said
+    before any episode runs. ``policies`` None: both baselines and the shipped policies. A saved
+    policy runs in the configuration it was trained for; one named in ``policies`` and asked for
+    another named in ``configs`` raises ``PolicyError``. ``configs`` None: free and tethered."""
+    shipped = [str(r.parent) for r in sorted(SHIPPED.glob("*/record.json"))]
+    loaded = [load_policy(s) for s in (policies if policies is not None else ["paper", "paper+I+FF", *shipped])]
+    runs = []
+    for config in configs if configs is not None else ("free", "tethered"):
+        for policy in loaded:
+            if policy.trained_for in (None, config):
+                runs.append((policy, config))
+            elif policies is not None and configs is not None:
+                raise PolicyError(f"policy {policy.name!r} ({policy.path}) was trained {policy.trained_for}, "
+                                  f"not {config}: evaluate it with --configs {policy.trained_for}")
+    return runs
+
+
+def evaluate(policies: list[str] | None = None, configs: list[str] | None = None, paper_episodes: int = 16,
              random_episodes: int = 100) -> list[dict]:
+    """Results of the runs ``planned_runs(policies, configs)``, configuration by configuration."""
     results = []
-    for config in configs:
-        specs = policies if policies is not None else ["paper", "paper+I+FF", *shipped_policies(config)]
-        for spec in specs:
-            policy = load_policy(spec)
-            if getattr(policy, "record", None) is not None and policy.record.get("tethered", True) != (config == "tethered"):
-                continue  # a learned policy is evaluated in the configuration it was trained for
-            for amp in PAPER_AMPLITUDES:
-                rms, failed = run_episodes(policy, config, f"paper-{amp:g}", PAPER_SEED, paper_episodes)
-                results.append({"policy": policy.name, "config": config, "wind_set": "paper",
-                                "wind_amplitude": amp, **summarise(rms, failed)})
-            rms, failed = run_episodes(policy, config, "random", TEST_SEED, random_episodes)
-            results.append({"policy": policy.name, "config": config, "wind_set": "random",
-                            "wind_amplitude": None, **summarise(rms, failed)})
+    for policy, config in planned_runs(policies, configs):
+        for amp in PAPER_AMPLITUDES:
+            rms, failed = run_episodes(policy, config, f"paper-{amp:g}", PAPER_SEED, paper_episodes)
+            results.append({"policy": policy.name, "config": config, "wind_set": "paper",
+                            "wind_amplitude": amp, **summarise(rms, failed)})
+        rms, failed = run_episodes(policy, config, "random", TEST_SEED, random_episodes)
+        results.append({"policy": policy.name, "config": config, "wind_set": "random",
+                        "wind_amplitude": None, **summarise(rms, failed)})
     return results
 
 
@@ -157,7 +164,11 @@ def cli(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tmav evaluate", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_arguments(parser)
     args = parser.parse_args(argv)
-    results = evaluate(args.policies, tuple(args.configs), args.paper_episodes, args.random_episodes)
+    try:
+        results = evaluate(args.policies, args.configs, args.paper_episodes, args.random_episodes)
+    except USER_ERRORS as exc:
+        print(f"tmav evaluate: {exc}", file=sys.stderr)
+        return 2
     out = Path(args.out)
     write_csv(results, out / "evaluation.csv")
     plot(results, out / "evaluation.png")
@@ -170,10 +181,12 @@ def cli(argv: list[str] | None = None) -> int:
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
-    ap.add_argument("--policies", nargs="*", help="paper, paper+I+FF and/or saved policy directories (default: both baselines and the shipped policies)")
-    ap.add_argument("--configs", nargs="*", default=["free", "tethered"], choices=["free", "tethered"])
-    ap.add_argument("--paper-episodes", type=int, default=16, help="episodes per paper amplitude")
-    ap.add_argument("--random-episodes", type=int, default=100, help="held-out random winds")
+    ap.add_argument("--policies", nargs="+", help="paper, paper+I+FF and/or saved policy directories (default: both baselines and the shipped policies)")
+    ap.add_argument("--configs", nargs="+", choices=["free", "tethered"],
+                    help="default: both, each saved policy in the one it was trained for; a policy named in --policies "
+                         "and trained for another configuration than one named here is refused")
+    ap.add_argument("--paper-episodes", type=positive_int, default=16, help="episodes per paper amplitude")
+    ap.add_argument("--random-episodes", type=positive_int, default=100, help="held-out random winds")
     ap.add_argument("--out", default="out/evaluate")
     ap.add_argument("--json", action="store_true")
 
