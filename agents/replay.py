@@ -39,10 +39,10 @@ from typing import Any, Sequence
 import numpy as np
 
 try:
-    from agents.policy import load_policy
+    from agents.policy import USER_ERRORS, load_policy
 except ImportError:  # run as a script: python agents/replay.py
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from agents.policy import load_policy
+    from agents.policy import USER_ERRORS, load_policy
 
 SHIPPED = Path(__file__).resolve().parent / "policies"
 DEFAULT_OUT = Path("out/replay")
@@ -668,7 +668,7 @@ def cli(argv: Sequence[str] | None = None) -> int:
     try:
         path = record(specs, config=args.config, wind=args.wind, seed=args.seed, out=args.out, spawn=args.spawn,
                       seconds=args.seconds, png=args.png, screenshot_png=args.screenshot, verbose=True)
-    except (FileNotFoundError, ValueError) as exc:  # not a saved policy, bad wind, layout mismatch, ...
+    except (*USER_ERRORS, ValueError) as exc:  # not a saved policy, bad wind, layout mismatch, missing extra, ...
         print(f"tmav replay: {exc}", file=sys.stderr)
         return 2
     except ScreenshotError as exc:  # the viewer could not render the screenshot; the .rrd is written

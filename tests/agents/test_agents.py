@@ -36,10 +36,12 @@ def test_training_saves_a_loadable_policy(smoke_policy):
 
 def test_resume_from_a_checkpoint(smoke_policy, tmp_path):
     ckpt = sorted((smoke_policy / "checkpoints").glob("ppo_*_steps.zip"))[-1]
-    out = train(str(smoke_policy / "config.toml"), out=str(tmp_path / "resumed"), timesteps=1024,
+    done = int(ckpt.stem.split("_")[1])
+    # --timesteps is the total the model should have at the end
+    out = train(str(smoke_policy / "config.toml"), out=str(tmp_path / "resumed"), timesteps=done + 1024,
                 resume=str(ckpt), progress_bar=False)
     rec = json.loads((out / "record.json").read_text())
-    assert rec["timesteps"] > int(ckpt.stem.split("_")[1])
+    assert rec["timesteps"] >= done + 1024
 
 
 def test_evaluation_is_deterministic():
