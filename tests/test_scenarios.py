@@ -91,6 +91,77 @@ def test_tethered_hover_sags_by_the_tether_weight():
     assert abs(shape.nodes[-1, 0]) < 1e-3
 
 
+def test_static_hover_is_the_tether_weight_over_m_k1():
+    """Still air, the tether at rest below the vehicle: 7 interior nodes hang from it (tension 7 node
+    weights in the vehicle's element), the anchor's element is slack, and eq 17 adds half of the
+    vehicle's element: a pull of 7.5 node weights, e_z = -pull / (m k1)."""
+    st = scenarios.static_hover()
+    w_node = 0.028 * 10.0 / 8 * G
+    assert st.m_k1 == pytest.approx(M * K_P, rel=1e-12)
+    assert st.tension == pytest.approx(7.0 * w_node, rel=1e-9)
+    assert st.half_element_weight == pytest.approx(0.5 * w_node, rel=1e-12)
+    assert st.pull == pytest.approx(7.5 * w_node, rel=1e-9)
+    assert st.height_error == pytest.approx(-7.5 * w_node / (M * K_P), rel=1e-9)  # -0.1916 m
+    np.testing.assert_allclose(st.nodes[-1], [0.0, 0.0, 10.0 + st.height_error], atol=1e-9)
+    np.testing.assert_allclose(st.nodes[:, :2], 0.0, atol=1e-9)  # a vertical column
+    # a taut tether (target above L): the vehicle stops a fraction of a millimetre above L
+    taut = scenarios.static_hover(target=(0.0, 0.0, 11.0))
+    assert 10.0 < 11.0 + taut.height_error < 10.001
+    assert taut.pull == pytest.approx(taut.m_k1 * -taut.height_error, rel=1e-6)
+
+
+def test_settled_hover_is_the_static_prediction_at_3_m_s():
+    """3 m/s, continued to the settled window: the mean e_z there is the still-air static prediction.
+
+    Tolerance 1 mm (0.5 % of the sag): at 3 m/s the cable's drag changes the mean pull by < 0.01 N
+    (< 0.75 mm) and the mean still drifts < 0.1 mm from [30, 40] s to [40, 60] s; a missing half
+    element in eq 17 would be 13 mm, and the paper's window still holds 255 mm of take-off."""
+    r = scenarios.run_case("tethered", 3.0, settled_window=scenarios.SETTLED_WINDOW)
+    st = scenarios.static_hover()
+    assert r.settled_window == scenarios.SETTLED_WINDOW and r.t[-1] == pytest.approx(40.0)
+    assert r.settled_mean_error[2] == pytest.approx(st.height_error, abs=1e-3)
+    pull = -r.mean_tether_force(r.settled_window)[2]
+    assert pull == pytest.approx(st.pull, abs=0.01)
+    assert r.hover_mean_error[2] < st.height_error - 0.2  # the take-off transient in [6, 10] s
+    row, = scenarios.sag_budget([r], st)
+    assert row["settled_mean_e_z"] == r.settled_mean_error[2]
+    assert row["takeoff_transient"] == pytest.approx(r.hover_mean_error[2] - r.settled_mean_error[2])
+    assert row["static_height_error"] == st.height_error
+
+
+def test_settled_hover_at_9_m_s_adds_the_cable_drag_pull():
+    """9 m/s: the wind's drag on the swinging cable pulls down by about as much again as its weight
+    (measured 2.65 N more), and the PD balance m k1 mean(e_z) = mean(F_t,z) still holds: within
+    1 mm, the size of the window-end terms (m k2 e_z and m v_z over 10 s) and of the drift left."""
+    r = scenarios.run_case("tethered", 9.0, settled_window=scenarios.SETTLED_WINDOW)
+    st = scenarios.static_hover()
+    row, = scenarios.sag_budget([r], st)
+    assert 2.0 < row["cable_drag_pull"] < 3.5
+    assert row["settled_mean_e_z"] == pytest.approx(row["pull_height_error"], abs=1e-3)
+    assert row["settled_mean_e_z"] < st.height_error - 0.15  # the static prediction alone falls short
+    assert abs(r.rms_settled - r.rms_hover) < 0.05  # at 9 m/s the take-off is nearly gone by 6-10 s
+
+
+def test_continuing_a_run_keeps_the_paper_numbers():
+    short = scenarios.run_case("tethered", 3.0, duration=1.0, hover_window=(0.5, 1.0))
+    long = scenarios.run_case("tethered", 3.0, duration=1.0, hover_window=(0.5, 1.0), settled_window=(1.5, 2.0))
+    assert len(short.t) == 501 and len(long.t) == 1001
+    np.testing.assert_array_equal(long.position[:501], short.position)
+    for key in ("rms_total", "rms_hover", "climb_settling_time", "rms_hover_about_mean", "duration"):
+        assert getattr(long, key) == getattr(short, key)
+    a, b = long.summary(), short.summary()
+    assert a["final_position"] == b["final_position"] and a["hover_mean_error"] == b["hover_mean_error"]
+    assert math.isnan(short.rms_settled) and b["settled_window"] is None
+    assert long.rms_settled == pytest.approx(scenarios.rms_over(long.error, long.t, (1.5, 2.0)))
+    m = (long.t >= 1.5 - 1e-9) & (long.t <= 2.0 + 1e-9)
+    np.testing.assert_allclose(long.settled_mean_error, long.error[m].mean(axis=0))
+    # one whole wind period (2 s) in the long run, none in the short one
+    np.testing.assert_allclose(long.period_mean_e_z, [long.error[:1000, 2].mean()])
+    assert len(short.period_mean_e_z) == 0
+    with pytest.raises(ValueError):
+        scenarios.run_case("free", 3.0, duration=1.0, settled_window=(2.0, 1.0))
+
+
 def test_constant_wind_pushes_the_tether_downwind():
     s = scenarios.tether_shape(7.0, settle=20.0)
     assert np.all(s.nodes[1:, 0] > 0.0)
@@ -100,10 +171,10 @@ def test_constant_wind_pushes_the_tether_downwind():
 # ---- claims -----------------------------------------------------------------------------------------
 
 
-def _fake(config, a, total, hover):
+def _fake(config, a, total, hover, settled=math.nan):
     t = np.zeros(1)
     return scenarios.CaseResult(config, a, t, np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), total, hover,
-                                (5.0, 10.0), 3.0, "ideal", "fixed")
+                                (5.0, 10.0), 3.0, "ideal", "fixed", rms_settled=settled)
 
 
 def test_claims_logic():
@@ -123,6 +194,12 @@ def test_claims_logic():
     assert c["tethered_below_free_every_amplitude"] == {"rms_total": False, "rms_hover": True}
     assert c["free_error_grows_with_amplitude"] == {"rms_total": True, "rms_hover": False}
     assert c["last_node_lowers_as_wind_grows"] is False
+    # the settled window joins the claims when every case has one
+    cases = [_fake("free", a, 1.0 + a, 0.1 * a, 0.1 * a) for a in (3.0, 5.0)] + \
+            [_fake("tethered", a, 1.0, 0.01, 0.4) for a in (3.0, 5.0)]
+    c = scenarios.check_claims(cases, shapes)
+    assert c["tethered_below_free_every_amplitude"] == {"rms_total": True, "rms_hover": True, "rms_settled": False}
+    assert c["free_error_grows_with_amplitude"]["rms_settled"] is True
 
 
 # ---- the command ------------------------------------------------------------------------------------
@@ -130,7 +207,14 @@ def test_claims_logic():
 QUICK = ["--duration", "1.0", "--hover-start", "0.5", "--fig5-settle", "1.0"]
 
 
-def test_reproduce_json(capsys, tmp_path):
+@pytest.fixture
+def quick_settled(monkeypatch):
+    """The command's settled window shortened to [1.5, 2] s (it has no option for it)."""
+    full = scenarios.reproduce
+    monkeypatch.setattr(scenarios, "reproduce", lambda *a, **k: full(*a, settled_window=(1.5, 2.0), **k))
+
+
+def test_reproduce_json(capsys, tmp_path, quick_settled):
     out = tmp_path / "fig"
     assert cli.main(["reproduce", "--json", "--out", str(out), "--attitude", "ideal", *QUICK]) == 0
     text = capsys.readouterr().out
@@ -145,12 +229,21 @@ def test_reproduce_json(capsys, tmp_path):
         assert isinstance(c["wind_amplitude"], float)
         assert 0.0 < c["rms_hover"] < c["rms_total"] < 10.0  # the climb dominates the total
         assert c["hover_window"] == [0.5, 1.0]
+        assert c["settled_window"] == [1.5, 2.0]
+        assert c["duration"] == 1.0 and c["rms_settled"] > 0.0 and len(c["settled_mean_error"]) == 3
+        assert c["wind_period_mean_e_z"]["period"] == 2.0 and len(c["wind_period_mean_e_z"]["values"]) == 1
         assert c["attitude"] == "ideal"
     claims = data["claims"]
     for key in ("tethered_below_free_every_amplitude", "free_error_grows_with_amplitude"):
-        assert set(claims[key]) == {"rms_total", "rms_hover"}
+        assert set(claims[key]) == {"rms_total", "rms_hover", "rms_settled"}
         assert all(isinstance(v, bool) for v in claims[key].values())
     assert isinstance(claims["last_node_lowers_as_wind_grows"], bool)
+    sag = data["sag"]
+    assert sag["static"]["height_error"] == pytest.approx(-sag["static"]["pull"] / sag["static"]["m_k1"])
+    assert [row["wind_amplitude"] for row in sag["per_amplitude"]] == [3.0, 5.0, 7.0, 9.0]
+    for row in sag["per_amplitude"]:
+        assert row["cable_drag_pull"] == pytest.approx(row["settled_pull"] - row["static_pull"])
+    assert data["settings"]["settled_window"] == [1.5, 2.0] and data["settings"]["run_length"] == 2.0
     assert len(data["fig5"]["last_node_height"]) == len(scenarios.FIG5_WIND_SPEEDS)
     assert len(data["figures"]) == 3
     for f in data["figures"]:
@@ -160,10 +253,12 @@ def test_reproduce_json(capsys, tmp_path):
         assert (out / f.split("/")[-1]).stat().st_size > 10_000
 
 
-def test_reproduce_table(capsys, tmp_path):
+def test_reproduce_table(capsys, tmp_path, quick_settled):
     assert cli.main(["reproduce", "--out", str(tmp_path), "--config", str(_configs() / "paper.toml"), *QUICK]) == 0
     text = capsys.readouterr().out
     assert "hover = t in [0.5, 1] s" in text
+    assert "window t in [1.5, 2] s" in text and "mean e_z settled [m]" in text
+    assert "why the tethered vehicle hangs low" in text and "predicted e_z = -0.1916 m" in text
     assert text.count("free ") >= 4 and text.count("tethered ") >= 4
     assert "last node lowers as the wind grows" in text
     assert "fig4_error.png" in text and "fig5_tether_geometry.png" in text
