@@ -21,7 +21,6 @@ from __future__ import annotations
 from typing import Any, Sequence
 
 import gymnasium as gym
-import numba
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
@@ -33,6 +32,7 @@ from ..physics.params import N_WIND
 from . import _kernels as K
 from ._info import RENDER_MODES, check_render_mode, info_row, render_fps, reset_info, step_info
 from ._settings import Settings, build_settings, sample_episode
+from ._threads import for_batch
 from .tethered_hover import EpisodeLengthSpec, settings_for_options
 
 __all__ = ["HoverBatch", "TetheredHoverVectorEnv"]
@@ -147,8 +147,6 @@ class HoverBatch:
         times1 = steps1 * s.ctrl_dt
         rows = np.minimum(steps1, self._n_rows - 1) if s.noise_on else self._zero_rows
         remaining = np.maximum(s.n_steps - steps1, 0)
-        from ._threads import for_batch
-
         try:
             new, a_clip, cmd, obs, rec, nodes = for_batch(self).run(
                 K.step_batch, a, prev, times, times1, s.h, s.n_substeps, s.p, s.c, self.winds, self.gusts, s.n,
@@ -170,8 +168,6 @@ class HoverBatch:
     def _step_guarded(self, a, prev, times, times1, rows, remaining):
         """Rare path (an arithmetic error inside ``step_batch``): the step in three calls, the physics
         and the readout each guarded per env, as the single env's ``_step_guarded`` does."""
-        from ._threads import for_batch
-
         s = self.s
         a_clip, cmd = K.prepare_batch(a, prev, self.targets, s.c, s.e)
         try:
