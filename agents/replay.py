@@ -17,7 +17,7 @@ subtree ``/<policy name>`` each ("paper+I+FF" becomes ``/paper_I_FF``). Headless
 writes ``out/replay/<config>_<wind>_seed<seed>.rrd`` and says how to open it; ``--spawn`` starts
 the viewer where one is installed; ``--png FILE`` draws the same episodes with matplotlib (a 3D
 scene and the time series) for readers without a viewer; ``--screenshot FILE`` renders the
-recording in the real viewer, headless (the README's ``docs/replay.png``; needs a GPU or Mesa's
+recording in the real viewer, headless (``docs/replay.png``; needs a GPU or Mesa's
 lavapipe Vulkan driver).
 
 Per-element tether tensions (tether colouring) are the axial law of eqs 8-10 on the true state

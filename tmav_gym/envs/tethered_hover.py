@@ -195,7 +195,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     | `tethered`             | config (`True`) | `False`: free flight, no tether |
     | `n_nodes`              | config (`9`)    | tether nodes, anchor and vehicle included |
     | `attitude`             | config (`"geometric"`) | attitude loop: `"geometric"` (rotor torques) or `"ideal"` (body follows `v` at once), or a dict of `[attitude]` settings |
-    | `integrator`           | config (`"fixed"`) | `"fixed"` (one ROS2 step per 2 ms) or `"accurate"` (64 sub-steps; see the README's accuracy table) |
+    | `integrator`           | config (`"fixed"`) | `"fixed"` (one ROS2 step per 2 ms) or `"accurate"` (64 sub-steps; accuracy in docs/model.md) |
     | `action_mode`          | `"direct"`      | `"direct"` or `"residual"` (see Action Space) |
     | `residual_scale`       | `5.0`           | N per unit action in residual mode |
     | `target`               | `(0, 0, 10)`    | `r_d`, m |

@@ -6,7 +6,7 @@ innermost and calls the same per-element and per-block arithmetic as the one-sta
 inline helpers of ``tether``, ``vehicle``, ``wind`` and ``integrate``). Consecutive lanes are
 independent, so the core overlaps their chains of divisions and square roots (a one-state step is
 one such chain, which leaves most of the core idle); LLVM vectorises only a few of these loops
-(see the README's speed section). Lanes never interact: simulation l of a block gets the same
+(docs/speed.md). Lanes never interact: simulation l of a block gets the same
 result whatever the other lanes hold.
 
 The block factorisation and the stage solves of a full block (``BLOCK_LANES``) and of a block of
