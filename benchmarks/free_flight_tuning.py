@@ -42,10 +42,9 @@ def mean_rms(env: TetheredHoverVectorEnv, seed: int, thrust=None) -> float:
     zeros = np.zeros((n, 3))
     while np.isnan(rms).any():
         action = zeros if thrust is None else env.thrust_to_action(thrust(obs.astype(np.float64)))
-        obs, _, _, _, info = env.step(action)
-        if "episode_rms_error" in info:
-            done = info["_episode_rms_error"] & np.isnan(rms)
-            rms[done] = info["episode_rms_error"][done]
+        obs, _, terminated, truncated, info = env.step(action)
+        done = (terminated | truncated) & np.isnan(rms)
+        rms[done] = info["episode_rms_error"][done]
     return float(rms.mean())
 
 
