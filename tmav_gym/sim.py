@@ -60,6 +60,18 @@ from .physics.wind import _wind_velocity3
 
 INTEGRATOR_FIXED = 0
 INTEGRATOR_ACCURATE = 1
+# The most tether nodes the "fixed" integrator (one ROS2 step per 2 ms) is stable at, with margin.
+# Not an eigenvalue limit: at rest, in still air or a 10 m/s wind, the step map's spectral radius is
+# 1 at any n, and the explicit terms stay deep inside Heun's region (drag h|lambda| < 0.01 at any n;
+# gravity and the vehicle do not depend on n). The step is stiff only along each element's axis at
+# its start; an element that turns or snaps taut within the step (the chain whipping near the anchor
+# after a take-off or a gust: up to ~1 rad per 2 ms) puts its stiff axial force off that axis, where
+# the step takes it explicitly. That error grows with h / l_u = h (n - 1) / L: at 2 ms blow-ups begin
+# near 52 nodes (41 with 15 m/s wind and random commands; 0.1 %) and are the rule at 129; at 1 ms they
+# begin near 81. None at 33 in ~12,000 runs (take-off and hover, wind up to 10 and to 15 m/s, the
+# paper's controller and random commands). Beyond it the "accurate" integrator (64 sub-steps) holds
+# (tested at 129 and 257). tests/physics/test_many_nodes.py.
+MAX_NODES_FIXED = 33
 # BLOCK_LANES (from physics.lanes): at most this many simulations per block (one parallel iteration) of a batch
 
 
