@@ -108,3 +108,17 @@ def test_the_start_state_holds_the_node_velocities(warm):
     assert np.any(y[S_VEL:S_VEL + 3] != 0.0)
     assert np.abs(y[S_NODES + 3 * nf:S_NODES + 6 * nf]).max() > 0.1
     assert y[S_POS + 2] > 7.0
+
+
+def test_more_nodes_than_the_fixed_integrator_holds_are_refused_naming_the_one_that_works():
+    from tmav_gym import sim
+
+    TetheredHoverEnv(n_nodes=sim.MAX_NODES_FIXED)
+    with pytest.raises(ValueError, match="n_nodes.*integrator='accurate'"):
+        TetheredHoverEnv(n_nodes=sim.MAX_NODES_FIXED + 1)
+    with pytest.raises(ValueError, match="n_nodes"):
+        gym.make("TetheredHover-v0", n_nodes=129)
+    with pytest.raises(ValueError, match="16 nodes at sim_dt = 0.004"):
+        TetheredHoverEnv(n_nodes=20, config={"sim": {"sim_dt": 0.004}}, ctrl_dt=0.02)
+    TetheredHoverEnv(n_nodes=129, integrator="accurate")
+    TetheredHoverEnv(n_nodes=129, tethered=False)  # no tether, no limit

@@ -228,6 +228,13 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
         cfg = cfg.replace(sim={"integrator": _choice("integrator", kw["integrator"], ("fixed", "accurate"))})
 
     h = cfg.sim.sim_dt
+    if cfg.tethered and cfg.sim.integrator == "fixed":
+        # the limit was measured at the 2 ms step (sim.MAX_NODES_FIXED); a longer step lowers it in proportion
+        max_nodes = sim.MAX_NODES_FIXED if h <= 0.002 else int(sim.MAX_NODES_FIXED * 0.002 / h)
+        if cfg.n_nodes > max_nodes:
+            raise _err("n_nodes", f"= {cfg.n_nodes} is more than the fixed integrator is stable at ({max_nodes} nodes at "
+                                  f"sim_dt = {h} s: shorter elements whip and snap within a step); use "
+                                  f"integrator='accurate' (64 sub-steps, stable at 257 nodes) or fewer nodes")
     ctrl_dt = _number("ctrl_dt", kw["ctrl_dt"], positive=True)
     n_sub = int(round(ctrl_dt / h))
     if n_sub < 1 or abs(n_sub * h - ctrl_dt) > 1e-9 * ctrl_dt:
