@@ -122,3 +122,15 @@ def test_more_nodes_than_the_fixed_integrator_holds_are_refused_naming_the_one_t
         TetheredHoverEnv(n_nodes=20, config={"sim": {"sim_dt": 0.004}}, ctrl_dt=0.02)
     TetheredHoverEnv(n_nodes=129, integrator="accurate")
     TetheredHoverEnv(n_nodes=129, tethered=False)  # no tether, no limit
+
+
+def test_winds_no_multirotor_flies_in_are_refused_at_make():
+    # found by the property test: a 1e154 m/s "paper case" was accepted and failed at reset
+    for wind in (1.34e154, 51.0, {"type": "random", "amplitude": (0.0, 60.0)},
+                 {"type": "random", "mean_speed": (0.0, 45.0), "mean": (10.0, 0.0, 0.0)},
+                 {"type": "sinusoid", "frequency": 1e6}):
+        with pytest.raises(ValueError, match="must be at most"):
+            TetheredHoverEnv(wind=wind)
+    with pytest.raises(ValueError, match="turbulence.wind_speed_20ft must be at most"):
+        TetheredHoverEnv(turbulence=1e3)
+    TetheredHoverEnv(wind=50.0, turbulence="severe")

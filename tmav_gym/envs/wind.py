@@ -62,6 +62,12 @@ TURBULENCE_LEVELS = {"light": 7.716, "moderate": 15.433, "severe": 23.150}  # m/
 
 _NO_GUSTS = np.zeros((0, 3))
 
+# The strongest wind accepted (m/s; hurricane force is 33 m/s, the anemometer reads up to 50) and the
+# fastest sinusoid (Hz; ten physics steps of 2 ms per period). Beyond them no multirotor flies and
+# the turbulence model's intensities overflow.
+WIND_SPEED_MAX = 50.0
+WIND_FREQUENCY_MAX = 50.0
+
 
 @runtime_checkable
 class WindSpec(Protocol):
@@ -95,6 +101,11 @@ def _range(name: str, value: Any, *, low: float | None = None) -> tuple[float, f
     if low is not None and lo < low:
         raise ValueError(f"{name} must be >= {low}, got {value!r}")
     return lo, hi
+
+
+def _at_most(name: str, value: float, high: float, unit: str) -> None:
+    if value > high:
+        raise ValueError(f"{name} must be at most {high:g} {unit}, got {value!r}")
 
 
 def _vector3(name: str, value: Any) -> tuple[float, float, float]:
@@ -145,9 +156,12 @@ class SinusoidWind:
             raise ValueError(f"wind.amplitude must be >= 0, got {self.amplitude!r}")
         if _finite("wind.frequency", self.frequency) < 0.0:
             raise ValueError(f"wind.frequency must be >= 0, got {self.frequency!r}")
+        _at_most("wind.amplitude", self.amplitude, WIND_SPEED_MAX, "m/s")
+        _at_most("wind.frequency", self.frequency, WIND_FREQUENCY_MAX, "Hz")
         _finite("wind.phase", self.phase)
         _finite("wind.direction", self.direction)
         object.__setattr__(self, "mean", _vector3("wind.mean", self.mean))
+        _at_most("|wind.mean|", float(np.linalg.norm(self.mean)), WIND_SPEED_MAX, "m/s")
 
     def sample(self, rng: np.random.Generator, duration: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
         return _wind_vector(self.mean, self.amplitude, self.frequency, self.phase, self.direction), _NO_GUSTS.copy()
@@ -184,6 +198,10 @@ class RandomSinusoidWind:
         object.__setattr__(self, "mean_speed", _range("wind.mean_speed", self.mean_speed, low=0.0))
         object.__setattr__(self, "mean_direction", _range("wind.mean_direction", self.mean_direction))
         object.__setattr__(self, "mean", _vector3("wind.mean", self.mean))
+        _at_most("wind.amplitude", self.amplitude[1], WIND_SPEED_MAX, "m/s")
+        _at_most("wind.frequency", self.frequency[1], WIND_FREQUENCY_MAX, "Hz")
+        _at_most("wind.mean_speed + |wind.mean|", self.mean_speed[1] + float(np.linalg.norm(self.mean)),
+                 WIND_SPEED_MAX, "m/s")
 
     def sample(self, rng: np.random.Generator, duration: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
         u = rng.uniform(size=6)
@@ -225,10 +243,13 @@ class DrydenWind:
             raise ValueError(f"turbulence base must be a wind spec with .sample(rng, duration), got {self.base!r}")
         if _finite("turbulence.wind_speed_20ft", self.wind_speed_20ft) < 0.0:
             raise ValueError(f"turbulence.wind_speed_20ft must be >= 0, got {self.wind_speed_20ft!r}")
+        _at_most("turbulence.wind_speed_20ft", self.wind_speed_20ft, WIND_SPEED_MAX, "m/s")
         if _finite("turbulence.altitude", self.altitude) <= 0.0:
             raise ValueError(f"turbulence.altitude must be > 0, got {self.altitude!r}")
         if self.airspeed is not None and _finite("turbulence.airspeed", self.airspeed) < 0.0:
             raise ValueError(f"turbulence.airspeed must be >= 0, got {self.airspeed!r}")
+        if self.airspeed is not None:
+            _at_most("turbulence.airspeed", self.airspeed, WIND_SPEED_MAX, "m/s")
         if _finite("turbulence.dt", self.dt) < GUST_DT_MIN:
             # the simulator steps at 2 ms and interpolates the gusts linearly: finer samples add
             # nothing but memory and reset time (1e-7 s asked for 10^8 samples per episode)
