@@ -68,6 +68,7 @@ actions = st.lists(st.one_of(
 
 
 @pytest.mark.usefixtures("warm")
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # an overflow is garbage in, not a finite answer
 @settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(kw=keywords, opts=options, acts=actions, seed=st.integers(0, 2**31 - 1))
 def test_any_input_is_refused_cleanly_or_runs_finite(kw, opts, acts, seed):

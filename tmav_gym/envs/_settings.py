@@ -67,6 +67,8 @@ SENSOR_NOISE_DEFAULTS = {
 # rows are a few hundred MB per env and seconds per reset.
 EPISODE_TABLE_ROWS_MAX = 1e7
 
+MAX_DISTANCE_MAX = 1e4  # m, the largest region around the target
+
 # Observation bounds (symmetric; values are clipped to them). float32-exact numbers.
 OBS_VELOCITY_MAX = 50.0  # m/s
 OBS_OMEGA_MAX = 50.0  # rad/s
@@ -259,6 +261,8 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
     observe_wind = _bool("observe_wind", kw["observe_wind"])
     floor = _number("floor_height", kw["floor_height"])
     max_dist = _number("max_distance", kw["max_distance"], positive=True)
+    if max_dist > MAX_DISTANCE_MAX:  # the observation's bounds (2 max_distance) are float32
+        raise _err("max_distance", f"must be at most {MAX_DISTANCE_MAX:g} m, got {kw['max_distance']!r}")
     if target[2] <= floor:
         raise _err("target", f"must be above floor_height = {floor} m (a hover there is a crash), got {kw['target']!r}")
     if cfg.tethered and float(np.linalg.norm(target)) > cfg.tether.length:
