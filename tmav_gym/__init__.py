@@ -1,21 +1,56 @@
 """tmav-gym: a tethered octocopter hovering in wind (physics, the paper's controller, a Gymnasium env).
 
 Importing the package registers the Gymnasium ids ``TetheredHover-v0`` and ``FreeHover-v0``
-(``tethered=False``), so ``gymnasium.make("TetheredHover-v0")`` works after ``import tmav_gym``
-and ``gymnasium.make("tmav_gym:TetheredHover-v0")`` works without it (Gymnasium imports the
-module named before the colon). Both ids have a ``vector_entry_point``:
+(``tethered=False``), and the tasks of :data:`TASKS`, each free and tethered
+(``TetheredWindRejection-v0`` / ``FreeWindRejection-v0``, ``TetheredTurbulence-v0`` /
+``FreeTurbulence-v0``, ``TetheredRecovery-v0`` / ``FreeRecovery-v0``; see the Tasks section of
+:class:`tmav_gym.envs.TetheredHoverEnv`), so ``gymnasium.make("TetheredHover-v0")`` works after
+``import tmav_gym`` and ``gymnasium.make("tmav_gym:TetheredHover-v0")`` works without it
+(Gymnasium imports the module named before the colon). Every id has a ``vector_entry_point``:
 ``gymnasium.make_vec("TetheredHover-v0", num_envs=N, vectorization_mode="vector_entry_point")``
 gives the batched :class:`tmav_gym.envs.TetheredHoverVectorEnv`. Nothing heavy (numba, the
 kernels) is imported until an env is made.
 """
 
+from typing import Any
+
 __version__ = "0.1.0"
 
-ENV_IDS = ("TetheredHover-v0", "FreeHover-v0")
+# The tasks' keywords (on top of the env's defaults; keywords given to make override them): the
+# wind tasks start at rest (zero start noise) at a target drawn per episode within the tether's
+# reach (the farthest, 4 m aside at 9 m height, is 9.85 m from the anchor; L = 10 m).
+_TASK_TARGETS = {"height": (8.0, 9.0), "radius": 4.0}
+_AT_REST = {"start_position_noise": 0.0, "start_velocity_noise": 0.0}
+TASKS: dict[str, dict[str, Any]] = {
+    "wind_rejection": {**_AT_REST, "target_range": _TASK_TARGETS,
+                       "wind": {"type": "random", "mean_speed": (0.0, 5.0)}, "turbulence": "moderate"},
+    "turbulence": {**_AT_REST, "target_range": _TASK_TARGETS,
+                   "wind": {"type": "random", "frequency": (0.2, 2.0), "mean_speed": (0.0, 5.0)},
+                   "turbulence": "severe"},
+    "recovery": {"wind": "none"},
+}
+_TASK_ID_NAMES = {"wind_rejection": "WindRejection", "turbulence": "Turbulence", "recovery": "Recovery"}
+
+
+def task_id(task: str, tethered: bool) -> str:
+    """The Gymnasium id of ``task`` (a key of :data:`TASKS`), e.g. ``TetheredWindRejection-v0``."""
+    return f"{'Tethered' if tethered else 'Free'}{_TASK_ID_NAMES[task]}-v0"
+
+
+TASK_IDS = tuple(task_id(task, tethered) for task in TASKS for tethered in (True, False))
+ENV_IDS = ("TetheredHover-v0", "FreeHover-v0", *TASK_IDS)
+
+
+def _id_kwargs() -> dict[str, dict[str, Any]]:
+    kwargs: dict[str, dict[str, Any]] = {"TetheredHover-v0": {}, "FreeHover-v0": {"tethered": False}}
+    for task, task_kwargs in TASKS.items():
+        kwargs[task_id(task, True)] = dict(task_kwargs)
+        kwargs[task_id(task, False)] = {**task_kwargs, "tethered": False}
+    return kwargs
 
 
 def register_envs() -> None:
-    """Register ``TetheredHover-v0`` and ``FreeHover-v0`` with Gymnasium (idempotent).
+    """Register every id of ``ENV_IDS`` with Gymnasium (idempotent).
 
     Also the ``gymnasium.envs`` entry point declared in pyproject (Gymnasium 1.x no longer loads
     entry-point plugins by itself, hence the call on import below).
@@ -24,7 +59,7 @@ def register_envs() -> None:
 
     entry = "tmav_gym.envs.tethered_hover:TetheredHoverEnv"
     vector_entry = "tmav_gym.envs.vector:TetheredHoverVectorEnv"
-    for env_id, kwargs in (("TetheredHover-v0", {}), ("FreeHover-v0", {"tethered": False})):
+    for env_id, kwargs in _id_kwargs().items():
         if env_id in registry:
             continue
         register(

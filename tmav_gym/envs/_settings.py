@@ -1,7 +1,7 @@
 """Keyword parsing and per-episode sampling shared by the single and the batched hover env.
 
 :func:`build_settings` validates the env keywords once (an error names the keyword) and packs
-everything the kernels need; :func:`sample_episode` draws one episode (wind, start, sensor
+everything the kernels need; :func:`sample_episode` draws one episode (wind, target, start, sensor
 noise) from an env's ``np_random``, in a fixed order, so that a batch env and a single env given
 the same seed draw the same numbers.
 """
@@ -35,6 +35,7 @@ DEFAULTS: dict[str, Any] = {
     "action_mode": "direct",
     "residual_scale": 5.0,
     "target": (0.0, 0.0, 10.0),
+    "target_range": None,  # None: every episode's target is ``target``
     "wind": "random",
     "turbulence": None,
     "ctrl_dt": 0.02,
@@ -119,6 +120,33 @@ def _choice(key: str, value: Any, options: tuple[str, ...]) -> str:
     return value
 
 
+def _target_range(value: Any, floor: float, reach: float | None) -> tuple[float, float, float] | None:
+    """``target_range``: None, or ``{"height": (low, high), "radius": r}`` (m; a single number fixes
+    the height). Every target it can draw must be above the floor and, tethered, within ``reach``."""
+    key = "target_range"
+    if value is None:
+        return None
+    if not isinstance(value, dict) or set(value) != {"height", "radius"}:
+        raise _err(key, f"must be None or a dict with keys 'height' ((low, high) m) and 'radius' (m), got {value!r}")
+    height = value["height"]
+    if isinstance(height, (int, float, np.integer, np.floating)) and not isinstance(height, bool):
+        height = (height, height)
+    try:
+        lo, hi = height
+    except (TypeError, ValueError):
+        raise _err(key, f"'height' must be a number or a (low, high) pair, got {height!r}") from None
+    lo, hi = _number(key, lo), _number(key, hi)
+    radius = _number(key, value["radius"], non_negative=True)
+    if lo > hi:
+        raise _err(key, f"'height' must have low <= high, got {height!r}")
+    if lo <= floor:
+        raise _err(key, f"'height' must be above floor_height = {floor} m (a hover there is a crash), got {height!r}")
+    if reach is not None and math.hypot(hi, radius) > reach:
+        raise _err(key, f"reaches {math.hypot(hi, radius):.3f} m from the anchor (height {hi}, radius {radius}), "
+                        f"beyond the tether's reach (tether.length = {reach} m), got {value!r}")
+    return lo, hi, radius
+
+
 def _f32(x: float) -> float:
     """x rounded to float32 and back, so float64 clipping at it never exceeds the float32 bound."""
     return float(np.float32(x))
@@ -164,6 +192,7 @@ class Settings:
     ctrl_dt: float
     n_steps: int
     target: np.ndarray
+    target_range: tuple[float, float, float] | None  # (height low, height high, radius), m
     wind_spec: Any
     action_mode: str
     start: str
@@ -263,6 +292,7 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
     max_dist = _number("max_distance", kw["max_distance"], positive=True)
     if max_dist > MAX_DISTANCE_MAX:  # the observation's bounds (2 max_distance) are float32
         raise _err("max_distance", f"must be at most {MAX_DISTANCE_MAX:g} m, got {kw['max_distance']!r}")
+    target_range = _target_range(kw["target_range"], floor, cfg.tether.length if cfg.tethered else None)
     if target[2] <= floor:
         raise _err("target", f"must be above floor_height = {floor} m (a hover there is a crash), got {kw['target']!r}")
     if cfg.tethered and float(np.linalg.norm(target)) > cfg.tether.length:
@@ -357,6 +387,7 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
         ctrl_dt=ctrl_dt,
         n_steps=n_steps,
         target=target,
+        target_range=target_range,
         wind_spec=wind_spec,
         action_mode=mode,
         start=start,
@@ -372,6 +403,7 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
 
 @dataclass
 class Episode:
+    target: np.ndarray  # r_d, m
     state: np.ndarray
     wind: np.ndarray
     gusts: np.ndarray
@@ -379,11 +411,23 @@ class Episode:
     armed: bool
 
 
-def start_position(s: Settings, u: np.ndarray) -> np.ndarray:
+def sample_target(rng: np.random.Generator, s: Settings) -> np.ndarray:
+    """The episode's target: ``s.target``, or with ``target_range`` 3 uniform draws: the height, then
+    a point uniform over the disc of ``radius`` around the anchor's vertical (distance, direction)."""
+    if s.target_range is None:
+        return s.target.copy()
+    lo, hi, radius = s.target_range
+    u = rng.uniform(size=3)
+    rho = radius * math.sqrt(u[1])  # uniform over the disc's area
+    psi = 2.0 * math.pi * u[2]
+    return np.array([rho * math.cos(psi), rho * math.sin(psi), lo + (hi - lo) * u[0]])
+
+
+def start_position(s: Settings, target: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Start position from unit-box draws u (3,): target + noise * u, then kept within the tether's
     reach (|r| <= L, radially) so the tether starts in a static equilibrium that is not stretched
     beyond its own weight, and above the ground."""
-    pos = s.target + s.start_position_noise * u
+    pos = target + s.start_position_noise * u
     if s.cfg.tethered:
         L = s.cfg.tether.length
         chord = float(np.sqrt(pos @ pos))
@@ -394,18 +438,20 @@ def start_position(s: Settings, u: np.ndarray) -> np.ndarray:
 
 
 def sample_episode(rng: np.random.Generator, s: Settings) -> Episode:
-    """One episode's randomness, in this order: the wind (``wind_spec.sample``), 6 uniform draws
-    for the start position/velocity offsets (near_target only), the sensor-noise table (only with
-    noise). The same seed gives the same episode in the single and in the batched env."""
+    """One episode's randomness, in this order: the wind (``wind_spec.sample``), the target (3
+    uniform draws, only with ``target_range``), 6 uniform draws for the start position/velocity
+    offsets (near_target only), the sensor-noise table (only with noise). The same seed gives the
+    same episode in the single and in the batched env."""
     wind, gusts = s.wind_spec.sample(rng, s.episode_seconds)
     wind = np.ascontiguousarray(wind, dtype=np.float64)
     gusts = np.ascontiguousarray(gusts, dtype=np.float64).reshape(-1, 3)
+    target = sample_target(rng, s)
     if s.start == "takeoff":
         pos = np.zeros(3)
         vel = np.zeros(3)
     else:
         u = rng.uniform(-1.0, 1.0, size=6)
-        pos = start_position(s, u[:3])
+        pos = start_position(s, target, u[:3])
         vel = s.start_velocity_noise * u[3:]
     state = sim.initial_state(pos, vel, params=s.p, n_nodes=s.n)
     if s.noise_on:
@@ -413,4 +459,4 @@ def sample_episode(rng: np.random.Generator, s: Settings) -> Episode:
     else:
         noise = np.zeros((1, s.obs_dim), dtype=np.float32)
     armed = bool(pos[2] >= s.e[K.E_FLOOR])
-    return Episode(state=state, wind=wind, gusts=gusts, noise=noise, armed=armed)
+    return Episode(target=target, state=state, wind=wind, gusts=gusts, noise=noise, armed=armed)

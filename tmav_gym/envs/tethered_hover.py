@@ -142,6 +142,8 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     ``reward_termination``).
 
     ## Starting State
+    With ``target_range`` the episode's ``r_d`` is drawn first (``info["target"]``, ``env.target``;
+    the observation's position error is relative to it), then the start around it.
     ``start="near_target"`` (default): the vehicle at ``r_d + U(-1, 1)^3 * start_position_noise``
     (0.5 m per axis) with velocity ``U(-1, 1)^3 * start_velocity_noise`` (0.5 m/s), level and at
     rest in rotation; a start beyond the tether's reach (``|r| > L``) is pulled radially onto
@@ -183,6 +185,19 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     reset and step. ``metadata["render_fps"]`` is 1 / ``ctrl_dt``. With ``render_mode=None``
     (default) nothing is drawn or kept.
 
+    ## Tasks
+    Default episodes that score one thing each, registered free and tethered (the keywords are
+    ``tmav_gym.TASKS``; keywords given to ``make`` override them). ``TetheredHover-v0``'s default
+    episode mostly scores the recovery from the start offset (in free flight 0.062 of 0.062 m RMS;
+    0.005 m from rest); the wind tasks start at rest at the target (zero start noise: level, still,
+    the tether in its static equilibrium) and score the wind alone:
+
+    | Task | Ids | Start | Target per episode | Wind |
+    | ---- | --- | ----- | ------------------ | ---- |
+    | wind rejection | `TetheredWindRejection-v0`, `FreeWindRejection-v0` | at rest at `r_d` | height U(8, 9) m, uniform over 4 m around the anchor's vertical (`target_range={"height": (8, 9), "radius": 4}`: at most 9.85 m from the anchor, so the 10 m tether hangs) | random sinusoid (the default's) + mean U(0, 5) m/s in a uniform horizontal direction + moderate Dryden turbulence |
+    | turbulence | `TetheredTurbulence-v0`, `FreeTurbulence-v0` | at rest at `r_d` | as wind rejection | as wind rejection with severe Dryden turbulence and sinusoidal gusts up to 2 Hz (frequency U(0.2, 2) Hz) |
+    | recovery | `TetheredRecovery-v0`, `FreeRecovery-v0` | the default offset (0.5 m, 0.5 m/s) | `(0, 0, 10)` | none |
+
     ## Arguments
     ``gymnasium.make("TetheredHover-v0", **kwargs)`` (or ``FreeHover-v0``, which sets
     ``tethered=False``). Values from a config file's ``[env]`` table come between these defaults
@@ -199,6 +214,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     | `action_mode`          | `"direct"`      | `"direct"` or `"residual"` (see Action Space) |
     | `residual_scale`       | `5.0`           | N per unit action in residual mode |
     | `target`               | `(0, 0, 10)`    | `r_d`, m |
+    | `target_range`         | `None`          | `{"height": (low, high), "radius": r}` (m): a new `r_d` each episode, height uniform in the range, horizontal position uniform over the disc of radius `r` around the anchor; every point must be above `floor_height` and (tethered) within the tether's reach; `None`: always `target` (unused otherwise) |
     | `wind`                 | `"random"`      | `"random"` (amplitude U(0, 10) m/s, frequency U(0.2, 1) Hz, phase and direction U(0, 2 pi)), `"none"`, `"paper-3"`/`"paper-5"`/`"paper-7"`/`"paper-9"` (X axis, 0.5 Hz, phase 0), a number (paper case of that amplitude), a dict (`{"type": "random", "amplitude": (0, 5), "mean_speed": (0, 3)}`) or a spec object from `tmav_gym.envs.wind` |
     | `turbulence`           | `None`          | Dryden turbulence on top: `"light"`/`"moderate"`/`"severe"`, W20 in m/s, a dict of `DrydenWind` fields |
     | `ctrl_dt`              | `0.02`          | s, control step (a multiple of `sim.sim_dt` = 0.002 s) |
@@ -245,6 +261,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         self._tethered = bool(s.cfg.tethered)
         self._state: np.ndarray | None = None
         self._episode: Episode | None = None
+        self._target = s.target.copy()  # the episode's r_d (drawn at reset with target_range)
         self._step = 0
         self._prev_action = np.zeros(3)
         self._armed = False
@@ -276,7 +293,8 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
 
     @property
     def target(self) -> np.ndarray:
-        return self._s.target.copy()
+        """This episode's ``r_d`` (m; before the first reset, the ``target`` keyword)."""
+        return self._target.copy()
 
     @property
     def time(self) -> float:
@@ -298,8 +316,8 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     def action_to_thrust(self, action) -> np.ndarray:
         """The thrust-vector command (N, world, before saturation) an action gives now."""
         a = np.asarray(action, dtype=np.float64).reshape(3)
-        state = self._state if self._state is not None else sim.initial_state(self._s.target, params=self._s.p, n_nodes=self._s.n)
-        return K.prepare(a, state, self._s.target, self._s.c, self._s.e)[1]
+        state = self._state if self._state is not None else sim.initial_state(self._target, params=self._s.p, n_nodes=self._s.n)
+        return K.prepare(a, state, self._target, self._s.c, self._s.e)[1]
 
     def thrust_to_action(self, thrust_vector) -> np.ndarray:
         """The direct-mode action (float64) that commands ``thrust_vector`` after saturation."""
@@ -310,7 +328,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         direct map of its thrust vector (direct mode) or zeros (residual mode)."""
         if self._state is None:
             raise gym.error.ResetNeeded("TetheredHover: call reset() first")
-        return K.baseline_action(self._state, self._s.target, self._s.c, self._s.e)
+        return K.baseline_action(self._state, self._target, self._s.c, self._s.e)
 
     # ---- Gymnasium API --------------------------------------------------------------------
 
@@ -319,17 +337,18 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         s, _ = settings_for_options(self._s, options)
         ep = sample_episode(self.np_random, s)
         self._episode = ep
+        self._target = ep.target
         self._state = ep.state
         self._step = 0
         self._prev_action = np.zeros(3)
         self._armed = ep.armed
         self._err2_sum = 0.0
         self._return = 0.0
-        obs, rec, nodes = K.observe(ep.state, ep.state, 0.0, s.p, s.c, ep.wind, ep.gusts, s.n, s.target,
+        obs, rec, nodes = K.observe(ep.state, ep.state, 0.0, s.p, s.c, ep.wind, ep.gusts, s.n, ep.target,
                                     self._zeros3, self._zeros3, self._zeros3, ep.noise[0], s.noise_std,
                                     s.obs_high, s.e, ep.armed, s.n_steps)
         rec[K.R_THRUST:K.R_THRUST + 3] = 0.0
-        info = reset_info(self._tethered, rec, nodes, 0.0, s.target)
+        info = reset_info(self._tethered, rec, nodes, 0.0, ep.target)
         self._shown(info)
         return obs, info
 
@@ -354,7 +373,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         try:
             ok, new, a_clip, cmd, obs, rec, nodes = K.step(
                 a, self._state, k * s.ctrl_dt, k1 * s.ctrl_dt, s.h, s.n_substeps, s.p, s.c, ep.wind, ep.gusts, s.n,
-                s.integrator, s.accurate_substeps, s.target, s.e, self._prev_action, noise, s.noise_std, s.obs_high,
+                s.integrator, s.accurate_substeps, ep.target, s.e, self._prev_action, noise, s.noise_std, s.obs_high,
                 self._armed, remaining)
         except _PHYSICS_ERRORS:
             ok, obs, rec, nodes, new, a_clip = self._step_guarded(a, k, noise, remaining)
@@ -370,7 +389,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         self._return += reward
         terminated = v[K.R_TERMINATED] != 0.0
         truncated = k1 >= s.n_steps
-        info = step_info(self._tethered, rec, nodes, k1 * s.ctrl_dt, s.target, a_clip,
+        info = step_info(self._tethered, rec, nodes, k1 * s.ctrl_dt, ep.target, a_clip,
                          math.sqrt(self._err2_sum / k1), self._return, k1)
         self._shown(info)
         return obs, reward, terminated, truncated, info
@@ -382,13 +401,13 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         prev = self._state
         if np.isnan(np.asarray(a, dtype=np.float64)).any():
             return False, None, None, None, prev, None
-        a_clip, cmd = K.prepare(np.asarray(a, dtype=np.float64), prev, s.target, s.c, s.e)
+        a_clip, cmd = K.prepare(np.asarray(a, dtype=np.float64), prev, ep.target, s.c, s.e)
         try:
             new = sim.advance(prev, cmd, k * s.ctrl_dt, s.h, s.n_substeps, s.p, s.c, ep.wind, ep.gusts, s.n,
                               s.integrator, s.accurate_substeps)
         except _PHYSICS_ERRORS:
             new = np.full_like(prev, np.nan)
-        args = (prev, (k + 1) * s.ctrl_dt, s.p, s.c, ep.wind, ep.gusts, s.n, s.target, a_clip, self._prev_action, cmd,
+        args = (prev, (k + 1) * s.ctrl_dt, s.p, s.c, ep.wind, ep.gusts, s.n, ep.target, a_clip, self._prev_action, cmd,
                 noise, s.noise_std, s.obs_high, s.e, self._armed, remaining)
         try:
             obs, rec, nodes = K.observe(new, *args)

@@ -3,7 +3,7 @@
 :class:`HoverBatch` is the engine (no Gymnasium or SB3 API): per-env arrays, per-env
 ``np.random.Generator`` seeded like a single env, and the step as one compiled, parallel call
 (``step_batch``: prepare -> physics -> observe per env), with no Python loop over envs in a step.
-Resets (sampling wind, start and noise) loop in Python over the envs being reset; they are rare
+Resets (sampling wind, target, start and noise) loop in Python over the envs being reset; they are rare
 (once per episode per env).
 
 :class:`TetheredHoverVectorEnv` is the Gymnasium ``VectorEnv`` (the ids' ``vector_entry_point``,
@@ -93,6 +93,7 @@ class HoverBatch:
                 self.rngs[i], self.seeds[i] = seeding.np_random(seed)
             ep = sample_episode(self.rngs[i], s)
             self.states[i] = ep.state
+            self.targets[i] = ep.target
             self.winds[i] = ep.wind
             self._store_gusts(i, ep.gusts)
             if s.noise_on:
