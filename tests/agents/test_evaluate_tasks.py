@@ -1,0 +1,73 @@
+"""``tmav evaluate`` on the tasks: a row per task with thrust_mean and saturation, ``--tasks`` limits
+the run, and the tasks' seeds are a test block of their own."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from agents.evaluate import (PAPER_SEED, TASK_NAMES, TASK_SEED, evaluate, play_episodes, saturated)
+from agents.policy import load_policy
+from agents.train_ppo import TEST_SEED, TRAIN_SEED_BASE, VALIDATION_SEED
+from tmav_gym import TASKS, cli
+from tmav_gym.control.saturated import C_F_MAX, C_F_MIN, C_PHI_MAX
+from tmav_gym.envs import TetheredHoverEnv
+
+FIELDS = {"policy", "config", "task", "wind_set", "wind_amplitude", "rms_mean", "rms_ci95", "rms_p90",
+          "failure_rate", "episodes", "thrust_mean", "saturation"}
+
+
+def test_every_task_gives_a_row_with_thrust_and_saturation():
+    results = evaluate(["paper", "paper+I+FF"], ["free"], paper_episodes=1, random_episodes=2)
+    assert [r["task"] for r in results[:len(results) // 2]] == ["hover"] * 5 + list(TASKS)
+    for r in results:
+        assert set(r) == FIELDS
+        assert 2.0 <= r["thrust_mean"] <= 40.0 and 0.0 <= r["saturation"] <= 1.0
+    by_task = {(r["policy"], r["task"]): r for r in results if r["task"] != "hover"}
+    assert by_task[("paper", "recovery")]["wind_set"] == "none"
+    assert by_task[("paper", "wind_rejection")]["wind_set"] == "random"
+    # free flight at rest: hover thrust is the weight, 20.9 N
+    assert by_task[("paper", "wind_rejection")]["thrust_mean"] == pytest.approx(20.9, abs=0.5)
+
+
+def test_tasks_limits_the_run_and_keeps_the_hover_rows(tmp_path, capsys):
+    args = ["evaluate", "--policies", "paper", "--configs", "tethered", "--paper-episodes", "1",
+            "--random-episodes", "2", "--out", str(tmp_path / "evaluate")]
+    assert cli.main([*args, "--tasks", "recovery", "--json"]) == 0
+    only = json.loads(capsys.readouterr().out)["results"]
+    assert [r["task"] for r in only] == ["recovery"]
+    assert (tmp_path / "evaluate" / "evaluation.csv").exists() and (tmp_path / "evaluate" / "evaluation.png").exists()
+    assert cli.main([*args, "--tasks", "hover", "recovery"]) == 0
+    table = capsys.readouterr().out
+    assert "recovery" in table and "thrust N" in table and "sat" in table
+    both = evaluate(["paper"], ["tethered"], paper_episodes=1, random_episodes=2, tasks=["hover", "recovery"])
+    assert both[-1] == only[0]  # a task's row does not depend on what else runs
+    with pytest.raises(SystemExit):
+        cli.main([*args, "--tasks", "no_such_task"])
+
+
+def test_saturation_counts_commands_at_a_limit():
+    c = TetheredHoverEnv().settings.c
+    f_min, f_max, phi = c[C_F_MIN], c[C_F_MAX], c[C_PHI_MAX]
+    t = np.array([[0.0, 0.0, f_min], [0.0, 0.0, f_max], [0.0, 0.0, 21.0],
+                  [21.0 * np.sin(phi), 0.0, 21.0 * np.cos(phi)], [0.0, 0.5 * 21.0 * np.sin(phi), 21.0 * np.cos(phi)]])
+    assert saturated(t, c).tolist() == [True, True, False, True, False]
+
+
+def test_episode_statistics_are_per_episode_means():
+    ep = play_episodes(load_policy("paper"), "free", TASKS["wind_rejection"], TASK_SEED, 2)
+    assert ep.rms.shape == ep.thrust_mean.shape == ep.saturation.shape == (2,)
+    assert not ep.failed.any() and np.all(ep.rms < 0.1)
+
+
+def test_task_seeds_are_a_test_block_of_their_own():
+    n = 10_000  # far more episodes than any run asks for
+    train = range(0, TRAIN_SEED_BASE * 100 + n)
+    blocks = [train, range(VALIDATION_SEED, VALIDATION_SEED + n), range(TEST_SEED, TEST_SEED + n),
+              range(PAPER_SEED, PAPER_SEED + n), range(TASK_SEED, TASK_SEED + n)]
+    for i, a in enumerate(blocks):
+        for b in blocks[i + 1:]:
+            assert a.stop <= b.start or b.stop <= a.start
+    assert TASK_NAMES == ("hover", *TASKS)
