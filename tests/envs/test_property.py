@@ -31,6 +31,9 @@ keywords = st.fixed_dictionaries({}, optional={
     "action_mode": maybe(st.sampled_from(["direct", "residual"])),
     "residual_scale": maybe(st.floats(0.0, 20.0)),
     "target": maybe(st.tuples(st.floats(-4, 4), st.floats(-4, 4), st.floats(1.0, 10.0)), st.tuples(finite, finite, finite)),
+    "target_range": maybe(st.one_of(st.none(), st.fixed_dictionaries({
+        "height": st.one_of(st.floats(0.0, 12.0), st.tuples(st.floats(0.0, 9.0), st.floats(6.0, 12.0))),
+        "radius": st.floats(-1.0, 6.0)}))),
     "wind": maybe(st.one_of(st.sampled_from(["random", "none", "paper-3", "paper-9"]), st.floats(0.0, 15.0),
                             st.fixed_dictionaries({"type": st.just("random"),
                                                    "amplitude": st.tuples(st.floats(0, 3), st.floats(3, 8)),
@@ -82,6 +85,7 @@ def test_any_input_is_refused_cleanly_or_runs_finite(kw, opts, acts, seed):
     obs, info = env.reset(seed=seed, options=opts)
     space = env.observation_space
     assert np.all(np.isfinite(obs)) and space.contains(obs)
+    assert np.array_equal(info["target"], env.target) and info["target"][2] > env.settings.kwargs["floor_height"]
     for a in acts:
         a = np.array(a)
         if np.isnan(a).any():
