@@ -74,10 +74,15 @@ class _Scene:
         self.target = np.asarray(settings.target, dtype=float)
         self.arm_length = float(p[P_ARM])  # m
         self.tension_max = float(p[P_MASS] * p[P_GRAVITY])  # N, red end of the tether ramp: the vehicle's weight
-        # the framed box: the anchor and the target with room for the tether's sway around them
-        reach = max(float(np.linalg.norm(self.target)), 1.0)
-        self.half_width = float(np.abs(self.target[:2]).max()) + 0.25 * reach  # m
-        self.height = max(float(self.target[2]), 0.0) + 0.1 * reach  # m
+        # the framed box: the anchor and every target an episode may have (``target_range`` draws one
+        # per episode), with room for the tether's sway around them
+        aside, top = float(np.abs(self.target[:2]).max()), float(self.target[2])
+        if getattr(settings, "target_range", None) is not None:
+            _, height_high, radius = settings.target_range
+            aside, top = max(aside, radius), max(top, height_high)
+        reach = max(math.hypot(aside, top), 1.0)
+        self.half_width = aside + 0.25 * reach  # m
+        self.height = max(top, 0.0) + 0.1 * reach  # m
         # the ground square: the tether's reach around the anchor, beyond the frame's edges
         length = settings.cfg.tether.length if self.tethered else 0.0
         self.ground_half_extent = float(math.ceil(max(length, reach, self.half_width)))
@@ -238,8 +243,8 @@ class FrameRenderer:
                                      edgecolors=[_rgb(c) for c in replay.ROTOR_COLORS], linewidths=0.8 * px)
         self.arms = LineCollection([], colors=[_rgb(c) for c in replay.ARM_COLORS], linewidths=2.0 * px,
                                    capstyle="round")
-        (c, r), = cam(scene.target)  # does not move, but is drawn over the vehicle that hides it otherwise
-        self.target = Line2D([c], [r], marker="o", ms=10 * px, mfc="none", mec=_rgb(replay.TARGET_COLOR), mew=2 * px)
+        # the episode's target (a task may draw one per episode), drawn over the vehicle that hides it otherwise
+        self.target = Line2D([], [], marker="o", ms=10 * px, mfc="none", mec=_rgb(replay.TARGET_COLOR), mew=2 * px)
         arrow = {"arrowstyle": "-|>", "mutation_scale": 12 * px, "lw": 2.0 * px, "shrinkA": 0, "shrinkB": 0}
         self.thrust = FancyArrowPatch((0, 0), (1, 1), color=_rgb(replay.THRUST_COLOR), **arrow)
         self.wind = FancyArrowPatch((0, 0), (1, 1), color=_rgb(replay.WIND_COLOR), **arrow)
@@ -281,6 +286,8 @@ class FrameRenderer:
 
         (c, r), = cam([pos[0], pos[1], 0.0])
         self.shadow.set_data([c], [r])
+        (c, r), = cam(np.asarray(info["target"], dtype=float))
+        self.target.set_data([c], [r])
         nodes, tension = scene.nodes_and_tension(info)
         if nodes.shape[0]:
             xy = cam(nodes)

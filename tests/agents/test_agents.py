@@ -48,7 +48,8 @@ def test_evaluation_is_deterministic():
     a = evaluate(["paper", "paper+I+FF"], ("tethered",), paper_episodes=2, random_episodes=3)
     b = evaluate(["paper", "paper+I+FF"], ("tethered",), paper_episodes=2, random_episodes=3)
     assert a == b
-    assert {r["wind_set"] for r in a} == {"paper", "random"}
+    hover = [r for r in a if r["task"] == "hover"]  # the default episodes: paper cases and random winds
+    assert {r["wind_set"] for r in hover} == {"paper", "random"}
     for r in a:
         assert set(r) >= {"policy", "config", "wind_set", "wind_amplitude", "rms_mean", "rms_ci95", "rms_p90", "failure_rate"}
 
