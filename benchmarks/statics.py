@@ -4,7 +4,9 @@
 
 Vehicle held at [2, 0, 9.5] m, no wind, no ground: for each node count, the largest distance of a
 node from the continuous curve, the error of the end tension, and the log-log slope of the
-deviation against the element count (about -2: discretisation, 1/n^2).
+deviation against the element count (about -2: discretisation, 1/n^2). Then the largest unbalanced
+node force of ``static_tether`` over a grid of tops (``grid_tops``: vertical, up to 1 cm aside,
+far aside; slack and taut), ground on and off.
 """
 
 from __future__ import annotations
@@ -14,10 +16,47 @@ import numpy as np
 from benchmarks.catenary import elastic_catenary
 from tmav_gym import sim
 from tmav_gym.config import SimConfig
+from tmav_gym.physics import params as P
+from tmav_gym.physics.statics import static_residual, static_tether
 
 TOP = np.array([2.0, 0.0, 9.5])
 NO_WIND = np.zeros(9)
 NO_GUSTS = np.zeros((0, 3))
+
+GRID_NODES = (3, 5, 9, 17, 33)
+VERTICAL_Z = (0.5, 2.0, 5.0, 9.0, 9.9, 9.99, 10.0 - 1e-5, 10.0, 10.0 + 1e-5, 10.0 + 5e-5, 10.0 + 1e-4, 10.0012,
+              10.01, 10.2, 10.5)  # m: hanging/draped below about L + 8.7e-5 m, taut and stretched above
+ASIDE = (1e-12, 1e-6, 1e-3, 5e-3, 1e-2 - 1e-9, 1e-2)  # m, horizontal distance from the anchor's vertical
+FAR = ((3.0, 0.0, 8.0), (2.0, 1.0, 9.5), (5.0, 0.0, 0.0), (0.3, 0.0, 2.0), (7.0, -2.0, 5.0), (0.05, 0.0, 9.0),
+       (-4.0, 3.0, 9.5),  # slack: sagging, hanging, draped on the ground
+       (8.0, 0.0, 6.0), (8.0, 0.0, 6.01), (6.0, 0.0, 8.2), (0.0, 10.3, 0.5), (-7.0, 7.0, 1.5))  # taut
+
+
+def grid_tops(n_nodes: int, L: float, w: float, ea: float) -> list[tuple[float, float, float]]:
+    """Vertical tops (m), with heights around L + l_u w ne (ne - 1) / (2 EA), where the vertical chain's
+    lowest element goes taut (w: a node's weight, N), the same heights 1e-12 m to 1 cm aside, and tops far aside."""
+    ne = n_nodes - 1
+    z_taut = L + (L / ne) * w * ne * (ne - 1) / (2.0 * ea)
+    zs = VERTICAL_Z + tuple(z_taut + dz for dz in (-1e-9, -1e-10, 0.0, 1e-10, 1e-9, 1e-6))
+    tops = [(0.0, 0.0, z) for z in zs]
+    tops += [(0.6 * d, -0.8 * d, z) for d in ASIDE for z in zs]
+    tops += [(-d, 0.0, z) for d in (1e-3, 1e-2 - 1e-9) for z in zs]
+    return tops + list(FAR)
+
+
+def grid_worst_residual() -> tuple[float, bool, int, tuple[float, float, float]]:
+    """(largest unbalanced node force (N), ground, n_nodes, top) of ``static_tether`` over the grid."""
+    worst = (0.0, True, 0, (0.0, 0.0, 0.0))
+    for ground in (True, False):
+        for n in GRID_NODES:
+            p = SimConfig().replace(tether={"n_nodes": n, "ground": ground}).params_array()
+            L, ea = p[P.P_TETHER_LENGTH], p[P.P_EA]
+            w = p[P.P_LINEAR_DENSITY] * (L / (n - 1)) * p[P.P_GRAVITY]  # in static_tether's order of operations
+            for top in grid_tops(n, L, w, ea):
+                t = np.array(top)
+                r = static_residual(static_tether(t, p, n), t, L, w, ea, ground)
+                worst = max(worst, (r, ground, n, top))
+    return worst
 
 
 def main() -> int:
@@ -39,6 +78,9 @@ def main() -> int:
         print(f"{n:>6}{n - 1:>10}{1e3 * dev:>25.2f}{err:>23.3f}")
     slope = np.polyfit(np.log(elements), np.log(devs), 1)[0]
     print(f"log-log slope of the deviation against the element count: {slope:.2f}")
+    r, ground, n, top = grid_worst_residual()
+    print(f"static_tether over the grid of tops: worst unbalanced node force {r:.3g} N "
+          f"({n} nodes, ground {'on' if ground else 'off'}, top {list(top)})")
     return 0
 
 

@@ -29,6 +29,7 @@ from tmav_gym.physics import params as P
 from tmav_gym.scenarios import kernel_settings
 
 from benchmarks.catenary import elastic_catenary
+from benchmarks.statics import GRID_NODES, grid_tops
 
 TOP = np.array([2.0, 0.0, 9.5])
 L = 10.0
@@ -270,3 +271,24 @@ def test_a_hanging_equilibrium_off_the_ground_leaves_no_stretched_one(ground):
         assert statics.static_residual(full, top, L, w, EA, ground) >= statics.RESIDUAL_TOL, top
         np.testing.assert_array_equal(static_tether(top, p, n_nodes), hang)
     assert shortcut > 50
+
+
+# ---- an equilibrium at every top, near vertical included -----------------------------------------
+
+
+@pytest.mark.parametrize("ground", [True, False])
+@pytest.mark.parametrize("n_nodes", GRID_NODES)
+def test_static_tether_is_an_equilibrium_on_a_grid_of_tops(n_nodes, ground):
+    """Once, within 1 cm of the anchor's vertical the chain was solved for a top 1 cm aside:
+    3.8 N unbalanced at [0, 0, 10.0012] (9 nodes), 24.7 N at [0, 0, 10.2]."""
+    p = SimConfig().replace(tether={"n_nodes": n_nodes, "ground": ground}).params_array()
+    l_u = p[P.P_TETHER_LENGTH] / (n_nodes - 1)
+    w = p[P.P_LINEAR_DENSITY] * l_u * p[P.P_GRAVITY]  # N, in static_tether's order of operations
+    bad = []
+    for top in grid_tops(n_nodes, p[P.P_TETHER_LENGTH], w, p[P.P_EA]):
+        top = np.array(top)
+        x = static_tether(top, p, n_nodes)
+        r = statics.static_residual(x, top, p[P.P_TETHER_LENGTH], w, p[P.P_EA], ground)
+        if not r < 1e-6:
+            bad.append((top.tolist(), r))
+    assert not bad, bad

@@ -5,7 +5,8 @@ no wind), tried in this order by :func:`static_tether`:
 
 1. *catenary* (:func:`catenary_chain`): every element stretched, anchor force (H, V0); element e
    carries (H, V0 + e w) and stretches by its tension; Newton on (H, V0) matches the chain's
-   end to the top. Valid wherever it converges with every element stretched.
+   end to the top (right above the anchor: H = 0, a straight vertical chain). Valid wherever it
+   converges with every element stretched.
 2. *drape* (H = 0, :func:`drape_nodes`): strands hang straight down, each element stretched by
    the weight below it, joined by one slack element. With the ground on: from the vehicle down to
    a node less than one element above the ground, then slack along the ground back to the anchor
@@ -252,16 +253,25 @@ def chain_nodes(H, V0, ex, ey, l_u, w, ea, ne, on_ground):
 def catenary_chain(top, L, w, ea, ne, restarts=True):
     """Interior nodes (ne-1, 3) of the fully stretched chain from O to ``top`` (kind 1), from the
     continuous catenary's starting guess (as in MAP / FAST); with ``restarts``, from more starts
-    if that one stalls (``_solve_chain``). A top right above the anchor gets a 1 cm horizontal
-    offset (the chain has no unique plane there). Returns (converged: the chain's end meets
-    ``top``, nodes); the result may not be an equilibrium: check ``static_residual``."""
+    if that one stalls (``_solve_chain``). A top right above the anchor (D = 0) has H = 0, where
+    Newton on H cannot move: there the chain is the straight vertical one. Returns (converged: the
+    chain's end meets ``top`` to within 1e-7 N of pull on an element, misfit EA / l_u, nodes); the
+    result may not be an equilibrium: check ``static_residual``."""
     w_total = w * ne
+    l_u = L / ne
     D = math.sqrt(top[0] * top[0] + top[1] * top[1])
     Z = top[2]
-    if D < 1e-2:
-        ex, ey, D = 1.0, 0.0, 1e-2
-    else:
-        ex, ey = top[0] / D, top[1] / D
+    if D == 0.0:
+        # element e carries V0 + e w (N) and is l_u (1 + (V0 + e w) / EA) long: their sum is Z; every
+        # element stretched iff V0 > 0, else (a hanging chain) the nodes are only a fallback
+        V0 = (ea * (Z / l_u - ne) - 0.5 * w * ne * (ne - 1)) / ne
+        out = np.zeros((max(ne - 1, 0), 3))
+        z = 0.0
+        for e in range(ne - 1):
+            z += l_u * (1.0 + max(V0 + e * w, 0.0) / ea)
+            out[e, 2] = z
+        return V0 > 0.0, out
+    ex, ey = top[0] / D, top[1] / D
     chord = math.sqrt(D * D + Z * Z)
     if chord >= L:
         T = ea * (chord / L - 1.0) + 0.5 * w_total
@@ -276,7 +286,9 @@ def catenary_chain(top, L, w, ea, ne, restarts=True):
         H = wl * D / (2.0 * lam)
         V0 = 0.5 * wl * (Z / math.tanh(lam) + L) - w_total
     res, H, V0 = _solve_chain(D, Z, L, w, ea, ne, H, V0, False, restarts)
-    return res <= 1e-9 * L, chain_nodes(H, V0, ex, ey, L / ne, w, ea, ne, False)
+    # a looser match is not an equilibrium: just below the height where a near-vertical chain's
+    # lowest element goes taut, Newton stalls with the end short by that height difference
+    return res * ea <= 1e-7 * l_u, chain_nodes(H, V0, ex, ey, l_u, w, ea, ne, False)
 
 
 @njit(cache=True, error_model="numpy")
@@ -356,6 +368,10 @@ def static_tether(top, params: np.ndarray, n_nodes: int) -> np.ndarray:
             # lying on the ground could be rearranged, so there the catenary keeps precedence
             return drape
         _, best, best_res = catenary(True)
+        if tension_only and drape_res < best_res:
+            # near vertical, an unconverged chain pressed onto the ground can balance within
+            # RESIDUAL_TOL while the drape balances exactly
+            best, best_res = drape, drape_res
     if best_res < RESIDUAL_TOL or not tension_only:
         return best
     if converged:
