@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from tmav_gym import TASKS
-from tmav_gym.control.saturated import C_F_MAX, C_F_MIN, C_PHI_MAX
+from tmav_gym.physics.params import C_F_MAX, C_F_MIN, C_PHI_MAX
 
 try:
     from agents.policy import USER_ERRORS, PolicyError, load_policy

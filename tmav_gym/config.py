@@ -16,20 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from .control.saturated import (
-    C_F_MAX,
-    C_F_MIN,
-    C_GRAVITY,
-    C_K1,
-    C_K2,
-    C_K3,
-    C_K4,
-    C_MASS,
-    C_PHI_MAX,
-    N_CONTROLLER,
-    gains_from_design,
-)
 from .physics import params as P
+from .physics.params import C_F_MAX, C_F_MIN, C_GRAVITY, C_K1, C_K2, C_K3, C_K4, C_MASS, C_PHI_MAX, N_CONTROLLER
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -119,6 +107,31 @@ class TetherParams:
         _non_negative("tether.drag_coefficient", self.drag_coefficient)
         if isinstance(self.n_nodes, (bool, np.bool_)) or not isinstance(self.n_nodes, (int, np.integer)) or self.n_nodes < 2:
             raise ConfigError(f"tether.n_nodes must be an integer >= 2 (anchor and vehicle), got {self.n_nodes!r}")
+
+
+def gains_from_design(overshoot: float, peak_time_s: float) -> tuple[float, float]:
+    """(k_p, k_d) of a second-order response with overshoot M_p (fraction) and peak time t_p (s).
+
+    When no saturation is active, each axis of the paper's controller obeys
+    e_ddot + k_d e_dot + k_p e = 0, a second-order system with natural frequency w_n and damping
+    ratio zeta, so the standard relations apply:
+
+        M_p = exp(-zeta pi / sqrt(1 - zeta^2))   =>  zeta = -ln M_p / sqrt(pi^2 + ln^2 M_p)
+        t_p = pi / (w_n sqrt(1 - zeta^2))        =>  w_n  = pi / (t_p sqrt(1 - zeta^2))
+        k_p = w_n^2,  k_d = 2 zeta w_n
+
+    For M_p = 0.02, t_p = 2 s: zeta = 0.7797, w_n = 2.508 rad/s, k1 = k3 = 6.292 1/s^2,
+    k2 = k4 = 3.912 1/s; the same pair serves height (k1, k2) and horizontal position (k3, k4).
+    """
+
+    if not 0.0 < overshoot < 1.0:
+        raise ValueError(f"overshoot must be in (0, 1), got {overshoot}")
+    if peak_time_s <= 0.0:
+        raise ValueError(f"peak_time_s must be positive, got {peak_time_s}")
+    ln_mp = math.log(overshoot)
+    zeta = -ln_mp / math.sqrt(math.pi**2 + ln_mp**2)
+    wn = math.pi / (peak_time_s * math.sqrt(1.0 - zeta**2))
+    return wn * wn, 2.0 * zeta * wn
 
 
 @dataclass(frozen=True)

@@ -64,7 +64,7 @@ import numpy as np
 
 from . import sim
 from .config import SimConfig, load_config
-from .control.saturated import C_K1, C_MASS
+from .physics.params import C_K1, C_MASS
 from .physics import params as P
 
 TARGET = (0.0, 0.0, 10.0)  # m, r_d (Section 4)

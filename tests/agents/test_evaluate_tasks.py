@@ -12,7 +12,7 @@ from agents.evaluate import (PAPER_SEED, TASK_NAMES, TASK_SEED, evaluate, play_e
 from agents.policy import load_policy
 from agents.train_ppo import TEST_SEED, TRAIN_SEED_BASE, VALIDATION_SEED
 from tmav_gym import TASKS, cli
-from tmav_gym.control.saturated import C_F_MAX, C_F_MIN, C_PHI_MAX
+from tmav_gym.physics.params import C_F_MAX, C_F_MIN, C_PHI_MAX
 from tmav_gym.envs import TetheredHoverEnv
 
 FIELDS = {"policy", "config", "task", "wind_set", "wind_amplitude", "rms_mean", "rms_ci95", "rms_p90",

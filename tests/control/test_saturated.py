@@ -12,7 +12,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from tmav_gym import sim
-from tmav_gym.config import SimConfig
+from tmav_gym.config import SimConfig, gains_from_design
 from tmav_gym.control import saturated as S
 from tmav_gym.physics import params as P
 from tmav_gym.scenarios import kernel_settings
@@ -58,27 +58,27 @@ def test_design_values():
 
 
 def test_gains_from_design_formulas(c):
-    kp, kd = S.gains_from_design(MP, TP)
+    kp, kd = gains_from_design(MP, TP)
     assert kp == pytest.approx(K_P, rel=1e-12) and kd == pytest.approx(K_D, rel=1e-12)
     assert SimConfig().controller.gains() == pytest.approx((K_P, K_D, K_P, K_D), rel=1e-12)
-    assert c[S.C_K1] == pytest.approx(K_P) and c[S.C_K3] == pytest.approx(K_P)
-    assert c[S.C_K2] == pytest.approx(K_D) and c[S.C_K4] == pytest.approx(K_D)
-    assert (c[S.C_F_MIN], c[S.C_F_MAX]) == (F_MIN, F_MAX)
-    assert c[S.C_PHI_MAX] == pytest.approx(PHI_MAX)
-    assert (c[S.C_MASS], c[S.C_GRAVITY]) == (M, G)
+    assert c[P.C_K1] == pytest.approx(K_P) and c[P.C_K3] == pytest.approx(K_P)
+    assert c[P.C_K2] == pytest.approx(K_D) and c[P.C_K4] == pytest.approx(K_D)
+    assert (c[P.C_F_MIN], c[P.C_F_MAX]) == (F_MIN, F_MAX)
+    assert c[P.C_PHI_MAX] == pytest.approx(PHI_MAX)
+    assert (c[P.C_MASS], c[P.C_GRAVITY]) == (M, G)
 
 
 def test_gains_other_targets():
     # a slower, more damped design: the closed-loop poles must give exactly that overshoot and peak time
-    kp, kd = S.gains_from_design(0.1, 3.0)
+    kp, kd = gains_from_design(0.1, 3.0)
     poles = np.roots([1.0, kd, kp])
     wd = abs(poles[0].imag)
     assert math.pi / wd == pytest.approx(3.0, rel=1e-12)
     assert math.exp(poles[0].real * math.pi / wd) == pytest.approx(0.1, rel=1e-12)
     with pytest.raises(ValueError):
-        S.gains_from_design(0.0, 2.0)
+        gains_from_design(0.0, 2.0)
     with pytest.raises(ValueError):
-        S.gains_from_design(0.02, 0.0)
+        gains_from_design(0.02, 0.0)
 
 
 # ---- eq 21-22: height ------------------------------------------------------------------------

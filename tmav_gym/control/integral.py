@@ -36,7 +36,8 @@ import math
 
 import numpy as np
 
-from .saturated import C_F_MAX, C_F_MIN, C_GRAVITY, C_MASS, C_PHI_MAX, MIN_V3
+from ..physics.params import C_F_MAX, C_F_MIN, C_GRAVITY, C_MASS, C_PHI_MAX
+from .saturated import MIN_V3
 
 
 def integral_gains(overshoot: float, peak_time_s: float, integral_pole_ratio: float = 0.25) -> tuple[float, float, float]:

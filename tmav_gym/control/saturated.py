@@ -1,15 +1,8 @@
 """The paper's saturated position controller (Section 3, eqs 18-25; Santos et al. 2013).
 
-Gains from the design target (Section 4: overshoot M_p ~ 0.02, peak time t_p ~ 2 s). When no
-saturation is active, each axis obeys e_ddot + k_d e_dot + k_p e = 0, a second-order system with
-natural frequency w_n and damping ratio zeta, so the standard relations apply:
-
-    M_p = exp(-zeta pi / sqrt(1 - zeta^2))   =>  zeta = -ln M_p / sqrt(pi^2 + ln^2 M_p)
-    t_p = pi / (w_n sqrt(1 - zeta^2))        =>  w_n  = pi / (t_p sqrt(1 - zeta^2))
-    k_p = w_n^2,  k_d = 2 zeta w_n
-
-For M_p = 0.02, t_p = 2 s: zeta = 0.7797, w_n = 2.508 rad/s, k1 = k3 = 6.292 1/s^2, k2 = k4 = 3.912 1/s.
-The same pair is used for height (k1, k2) and horizontal position (k3, k4).
+Its gains come from the design target (Section 4: overshoot M_p ~ 0.02, peak time t_p ~ 2 s)
+through ``tmav_gym.config.gains_from_design``; the controller vector's layout (``C_*``) is in
+``physics.params`` with the other flat layouts the kernels share.
 """
 
 import math
@@ -17,34 +10,21 @@ import math
 import numpy as np
 from numba import njit
 
-from ..physics.params import FASTMATH
-
-# Controller vector slots (packed by ``tmav_gym.config.ControllerParams.to_array``).
-C_K1 = 0  # 1/s^2, height proportional gain
-C_K2 = 1  # 1/s, height derivative gain
-C_K3 = 2  # 1/s^2, horizontal proportional gain
-C_K4 = 3  # 1/s, horizontal derivative gain
-C_F_MIN = 4  # N
-C_F_MAX = 5  # N
-C_PHI_MAX = 6  # rad
-C_MASS = 7  # kg, the controller's model of m
-C_GRAVITY = 8  # m/s^2, the controller's model of g
-N_CONTROLLER = 9
+from ..physics.params import (
+    C_F_MAX,
+    C_F_MIN,
+    C_GRAVITY,
+    C_K1,
+    C_K2,
+    C_K3,
+    C_K4,
+    C_MASS,
+    C_PHI_MAX,
+    FASTMATH,
+)
 
 # v_3 below this is treated as this (eq 22 divides by it; |phi| <= phi_max keeps v_3 >= 0.87).
 MIN_V3 = 0.1
-
-
-def gains_from_design(overshoot: float, peak_time_s: float) -> tuple[float, float]:
-    """(k_p, k_d) of a second-order response with overshoot M_p (fraction) and peak time t_p (s)."""
-    if not 0.0 < overshoot < 1.0:
-        raise ValueError(f"overshoot must be in (0, 1), got {overshoot}")
-    if peak_time_s <= 0.0:
-        raise ValueError(f"peak_time_s must be positive, got {peak_time_s}")
-    ln_mp = math.log(overshoot)
-    zeta = -ln_mp / math.sqrt(math.pi**2 + ln_mp**2)
-    wn = math.pi / (peak_time_s * math.sqrt(1.0 - zeta**2))
-    return wn * wn, 2.0 * zeta * wn
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")

@@ -17,7 +17,8 @@ import numpy as np
 from numba import njit, prange
 
 from .. import sim
-from ..control.saturated import C_F_MAX, C_F_MIN, C_PHI_MAX, saturate_thrust_vector
+from ..control.saturated import saturate_thrust_vector
+from ..physics.params import C_F_MAX, C_F_MIN, C_PHI_MAX
 from ..physics.params import S_OMEGA, S_POS, S_QUAT, S_VEL
 from ..physics.vehicle import rotation_matrix
 from ..physics.wind import wind_velocity

@@ -60,6 +60,18 @@ W_DIR_Y = 7
 W_GUST_DT = 8  # s, sample spacing of the gust series (0: no gusts)
 N_WIND = 9
 
+# Controller vector slots (packed by ``tmav_gym.config.ControllerParams.to_array``).
+C_K1 = 0  # 1/s^2, height proportional gain
+C_K2 = 1  # 1/s, height derivative gain
+C_K3 = 2  # 1/s^2, horizontal proportional gain
+C_K4 = 3  # 1/s, horizontal derivative gain
+C_F_MIN = 4  # N
+C_F_MAX = 5  # N
+C_PHI_MAX = 6  # rad
+C_MASS = 7  # kg, the controller's model of m
+C_GRAVITY = 8  # m/s^2, the controller's model of g
+N_CONTROLLER = 9
+
 # ---- state vector ------------------------------------------------------------------------
 S_POS = 0
 S_VEL = 3
