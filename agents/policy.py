@@ -5,7 +5,8 @@
 - ``paper+I+FF``: the same law with integral action and tether-force feed-forward
   (``tmav_gym.control.integral``), from the observation (load cell, position error, velocity, v_3);
 - a PPO policy saved by ``train_ppo.py`` (a directory with ``model.zip``, ``vecnormalize.pkl``
-  and ``record.json``).
+  and ``record.json``); one trained with ``[ppo] frame_stack = k`` sees the last k observations,
+  so ``start`` begins a new stack and ``act`` needs the ``dones`` of the previous step.
 
 Each policy says which env keywords it needs (``env_kwargs``), e.g. its action mode, and which
 configuration it was trained for (``trained_for``: "free", "tethered", or None for either).
@@ -157,12 +158,27 @@ class PPOPolicy:
         self._norm = load_normalization(path / "vecnormalize.pkl")
         self._norm.training = False
         self._norm.norm_reward = False
+        # policies saved before the option have no entry: they see the current observation only
+        self.frame_stack = int(self.record.get("frame_stack", 1))
 
     def start(self, vec_env) -> None:
         check_layout(self.record, vec_env)
+        if self.frame_stack > 1:  # the stack VecFrameStack kept in training, of the env's dtype as there
+            n_obs = vec_env.observation_space.shape[-1]
+            self._stack = np.zeros((vec_env.num_envs, self.frame_stack * n_obs), dtype=vec_env.observation_space.dtype)
 
     def act(self, vec_env, obs: np.ndarray, dones: np.ndarray | None = None) -> np.ndarray:
-        action, _ = self._model.predict(self._norm.normalize_obs(obs), deterministic=True)
+        model_obs = self._norm.normalize_obs(obs)
+        if self.frame_stack > 1:
+            # as VecFrameStack: shift the oldest out; an env that has just reset starts from zeros
+            # (the means), not from the previous episode's end
+            n_obs = model_obs.shape[-1]
+            self._stack = np.roll(self._stack, -n_obs, axis=-1)
+            if dones is not None:
+                self._stack[np.asarray(dones, dtype=bool)] = 0
+            self._stack[:, -n_obs:] = model_obs
+            model_obs = self._stack
+        action, _ = self._model.predict(model_obs, deterministic=True)
         return action
 
 

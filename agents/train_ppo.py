@@ -3,13 +3,14 @@
     python agents/train_ppo.py configs/train_residual_tethered.toml
     tmav train configs/train_residual_tethered.toml [--out DIR] [--timesteps N] [--resume RUN] [--ship DIR] [--force]
 
-Read top to bottom: config -> vectorised env with observation/reward normalisation -> PPO ->
+Read top to bottom: config -> vectorised env with observation/reward normalisation (and, with
+``[ppo] frame_stack = k``, the last k normalised observations side by side) -> PPO ->
 callbacks (periodic evaluation on held-out seeds, checkpoints) -> learn -> save the policy
 directory that ``agents/evaluate.py`` and ``tmav evaluate`` load:
 
     DIR/model.zip          the SB3 model
     DIR/vecnormalize.pkl   observation/reward normalisation statistics
-    DIR/record.json        env keywords, observation layout, steps, wall time, machine, evaluations
+    DIR/record.json        env keywords, observation layout, frame stack, steps, wall time, machine, evaluations
     DIR/config.toml        the config it was trained from
     DIR/learning_curve.png evaluation RMS error (eq 26) against environment steps
     DIR/tb/                TensorBoard logs;  DIR/checkpoints/  periodic checkpoints
@@ -94,11 +95,14 @@ PPO_DEFAULTS = {
     # start the policy's mean action at exactly 0 (the action layer's weights and bias zeroed; SB3
     # starts them small, not zero): in residual mode the initial policy is the paper's controller
     "zero_init_action": False,
+    # the policy sees the last k (normalised) observations: memory a feedforward net lacks, e.g. to
+    # integrate an error as the paper's controller with integral action does; 1 = the current only
+    "frame_stack": 1,
 }
 RUN_DEFAULTS = {"seed": 0, "eval_every": 100_000, "eval_episodes": 64, "checkpoint_every": 250_000, "name": None}
 # [ppo] / [run] values that must be > 0
-POSITIVE = {"total_timesteps", "num_envs", "n_steps", "batch_size", "n_epochs", "learning_rate", "eval_every",
-            "eval_episodes", "checkpoint_every"}
+POSITIVE = {"total_timesteps", "num_envs", "n_steps", "batch_size", "n_epochs", "learning_rate", "frame_stack",
+            "eval_every", "eval_episodes", "checkpoint_every"}
 # a [ppo] / [run] value is of its default's kind: default's type -> (accepted types, what to say)
 KINDS = {bool: ((bool,), "true or false"), int: ((int,), "an integer"), float: ((int, float), "a number"),
          str: ((str,), "a string"), type(None): ((str,), "a string"),
@@ -171,13 +175,23 @@ def make_vec_env(num_envs: int, env_kwargs: dict, seed: int):
     return vec
 
 
-def evaluate_rms(model, norm, env_kwargs: dict, episodes: int, seed: int) -> dict:
+def stack_frames(norm, frame_stack: int):
+    """What the model sees: the normalised observations, the last ``frame_stack`` of them side by side.
+    Stacked after normalising, so that the statistics keep the env's layout (vecnormalize.pkl loads
+    onto the bare env) and a reset stack's zeros are the observations' means."""
+    from stable_baselines3.common.vec_env import VecFrameStack
+
+    return VecFrameStack(norm, n_stack=frame_stack) if frame_stack > 1 else norm
+
+
+def evaluate_rms(model, norm, env_kwargs: dict, episodes: int, seed: int, frame_stack: int) -> dict:
     """Deterministic episodes on seeds seed .. seed+episodes-1; mean episode RMS error (eq 26)."""
     from stable_baselines3.common.vec_env import VecNormalize
 
     vec = make_vec_env(episodes, env_kwargs, seed)
     ev = VecNormalize(vec, training=False, norm_reward=False)
     ev.obs_rms = norm.obs_rms  # same statistics as training, frozen
+    ev = stack_frames(ev, frame_stack)
     obs = ev.reset()
     rms = np.full(episodes, np.nan)
     failed = np.zeros(episodes, dtype=bool)
@@ -239,7 +253,7 @@ def train(config_path: str, out: str | None = None, timesteps: int | None = None
     if out_dir.is_dir() and any(out_dir.iterdir()) and not (force or in_place):
         raise FileExistsError(f"{out_dir} already holds files: give another --out, or --force to overwrite them")
 
-    # 2. the batched env, with observation and reward normalisation
+    # 2. the batched env, with observation and reward normalisation (and the frame stack, in 3.)
     vec = make_vec_env(hp["num_envs"], env_kwargs, TRAIN_SEED_BASE * run["seed"])
 
     # 3. PPO: new, or resumed with its steps, statistics and the evaluations made up to its steps
@@ -249,7 +263,7 @@ def train(config_path: str, out: str | None = None, timesteps: int | None = None
         if record:
             check_layout(record, vec)
         norm = load_normalization(stats_path, vec)
-        model = load_model(model_path, env=norm, device=hp["device"], tensorboard_log=str(out_dir / "tb"))
+        model = load_model(model_path, env=stack_frames(norm, hp["frame_stack"]), device=hp["device"], tensorboard_log=str(out_dir / "tb"))
         if record:
             earlier = [e for e in record["evaluations"] if e["timesteps"] <= model.num_timesteps]
     else:
@@ -262,7 +276,7 @@ def train(config_path: str, out: str | None = None, timesteps: int | None = None
         arch = hp["net_arch"]
         net_arch = {k: list(v) for k, v in arch.items()} if isinstance(arch, dict) else list(arch)
         policy_kwargs = {"net_arch": net_arch, "log_std_init": hp["log_std_init"]}
-        model = PPO("MlpPolicy", norm, policy_kwargs=policy_kwargs, seed=run["seed"], device=hp["device"],
+        model = PPO("MlpPolicy", stack_frames(norm, hp["frame_stack"]), policy_kwargs=policy_kwargs, seed=run["seed"], device=hp["device"],
                     tensorboard_log=str(out_dir / "tb"), verbose=verbose, **ppo_kwargs)
         if hp["zero_init_action"]:
             with torch.no_grad():
@@ -290,7 +304,8 @@ def train(config_path: str, out: str | None = None, timesteps: int | None = None
         def _on_step(self) -> bool:
             if self.num_timesteps >= self.next_at:
                 self.next_at = self.num_timesteps + run["eval_every"]
-                res = evaluate_rms(self.model, norm, env_kwargs, run["eval_episodes"], VALIDATION_SEED)
+                res = evaluate_rms(self.model, norm, env_kwargs, run["eval_episodes"], VALIDATION_SEED,
+                                   hp["frame_stack"])
                 res["timesteps"] = int(self.num_timesteps)
                 res["wall_s"] = wall_before + time.perf_counter() - t_start
                 evaluations.append(res)
@@ -336,7 +351,7 @@ def train(config_path: str, out: str | None = None, timesteps: int | None = None
     # 6. save the policy directory
     model.save(out_dir / "model.zip")
     norm.save(str(out_dir / "vecnormalize.pkl"))
-    final = evaluate_rms(model, norm, env_kwargs, run["eval_episodes"], VALIDATION_SEED)
+    final = evaluate_rms(model, norm, env_kwargs, run["eval_episodes"], VALIDATION_SEED, hp["frame_stack"])
     final["timesteps"] = int(model.num_timesteps)
     final["wall_s"] = wall_before + wall
     evaluations.append(final)
@@ -349,6 +364,7 @@ def train(config_path: str, out: str | None = None, timesteps: int | None = None
         "tethered": bool(s.cfg.tethered),
         "obs_names": list(s.obs_names),
         "action_shape": list(vec.action_space.shape),
+        "frame_stack": hp["frame_stack"],  # the model's input: this many observations of obs_names
         "ppo": hp,
         "seed": run["seed"],
         "timesteps": int(model.num_timesteps),
