@@ -263,7 +263,8 @@ def train(config_path: str, out: str | None = None, timesteps: int | None = None
         if record:
             check_layout(record, vec)
         norm = load_normalization(stats_path, vec)
-        model = load_model(model_path, env=stack_frames(norm, hp["frame_stack"]), device=hp["device"], tensorboard_log=str(out_dir / "tb"))
+        model = load_model(model_path, env=stack_frames(norm, hp["frame_stack"]), device=hp["device"],
+                           tensorboard_log=str(out_dir / "tb"))
         if record:
             earlier = [e for e in record["evaluations"] if e["timesteps"] <= model.num_timesteps]
     else:
@@ -276,8 +277,8 @@ def train(config_path: str, out: str | None = None, timesteps: int | None = None
         arch = hp["net_arch"]
         net_arch = {k: list(v) for k, v in arch.items()} if isinstance(arch, dict) else list(arch)
         policy_kwargs = {"net_arch": net_arch, "log_std_init": hp["log_std_init"]}
-        model = PPO("MlpPolicy", stack_frames(norm, hp["frame_stack"]), policy_kwargs=policy_kwargs, seed=run["seed"], device=hp["device"],
-                    tensorboard_log=str(out_dir / "tb"), verbose=verbose, **ppo_kwargs)
+        model = PPO("MlpPolicy", stack_frames(norm, hp["frame_stack"]), policy_kwargs=policy_kwargs, seed=run["seed"],
+                    device=hp["device"], tensorboard_log=str(out_dir / "tb"), verbose=verbose, **ppo_kwargs)
         if hp["zero_init_action"]:
             with torch.no_grad():
                 model.policy.action_net.weight.zero_()
