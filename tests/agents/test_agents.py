@@ -11,16 +11,9 @@ from agents.train_ppo import load_train_config, train
 
 
 @pytest.fixture(scope="module")
-def smoke_policy(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run") / "policy"
-    cfg = tmp_path_factory.mktemp("cfg") / "train_smoke.toml"
-    cfg.write_text(
-        "[env]\ntethered = true\naction_mode = \"residual\"\n"
-        "[ppo]\nnum_envs = 8\nn_steps = 64\nbatch_size = 256\nn_epochs = 2\n"
-        "[run]\neval_every = 1024\neval_episodes = 4\ncheckpoint_every = 1024\n"
-    )
-    train(str(cfg), out=str(out), timesteps=2048, progress_bar=False)
-    return out
+def smoke_policy(train_tiny):
+    return train_tiny("smoke", run="eval_every = 1024\neval_episodes = 4\ncheckpoint_every = 1024\n",
+                      timesteps=2048)
 
 
 def test_training_saves_a_loadable_policy(smoke_policy):

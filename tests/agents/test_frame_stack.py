@@ -13,16 +13,9 @@ from tmav_gym.config import ConfigError
 
 
 @pytest.fixture(scope="module")
-def stacked_policy(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run") / "policy"
-    cfg = tmp_path_factory.mktemp("cfg") / "train_stack.toml"
-    cfg.write_text(
-        "[env]\ntethered = true\naction_mode = \"residual\"\n"
-        "[ppo]\nnum_envs = 8\nn_steps = 64\nbatch_size = 256\nn_epochs = 2\nframe_stack = 2\n"
-        "[run]\neval_every = 100_000\neval_episodes = 2\ncheckpoint_every = 100_000\n"
-    )
-    train(str(cfg), out=str(out), timesteps=1024, progress_bar=False)
-    return out
+def stacked_policy(train_tiny):
+    return train_tiny("stack", ppo="frame_stack = 2\n",
+                      run="eval_every = 100_000\neval_episodes = 2\ncheckpoint_every = 100_000\n", timesteps=1024)
 
 
 def _env(policy, num_envs, seed, **kwargs):
