@@ -27,7 +27,6 @@ import numba
 import numpy as np
 
 import tmav_gym  # noqa: F401  (registers the ids)
-from tmav_gym.envs import _threads
 
 SIZES = (1, 4, 16, 64, 256, 1024)
 REPEATS = 5
@@ -68,7 +67,7 @@ def measure(num_envs: int, seconds: float, repeats: int) -> tuple[float, float, 
     for _ in range(repeats):
         for env, r in zip(envs, rates):
             r.append(_rate(env, actions, seconds))
-    choice = _threads.for_batch(envs[0].unwrapped._batch)
+    choice = envs[0].unwrapped._batch.threads
     serial_s, parallel_s = choice.mean
     threads = 1 if parallel_s is None or serial_s <= parallel_s else numba.get_num_threads()
     for env in envs:

@@ -15,14 +15,13 @@ Results do not depend on the choice: the blocks of lanes are independent (``sim.
 from __future__ import annotations
 
 import time
-import weakref
 from typing import Any, Callable
 
 import numba
 
 from .. import sim
 
-__all__ = ["ThreadChoice", "for_batch"]
+__all__ = ["ThreadChoice"]
 
 WEIGHT = 0.25  # of a new timing in a mode's running mean: a few steps follow a change of load
 # the other mode is tried once the kept one has run 1 / TRY_SHARE times the other's mean, so that
@@ -71,14 +70,3 @@ def _serial(kernel, args, threads):
         return kernel(*args, 1)
     finally:
         numba.set_num_threads(threads)
-
-
-_choices: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def for_batch(batch) -> ThreadChoice:
-    """The :class:`ThreadChoice` of a ``HoverBatch`` (made on its first step)."""
-    choice = _choices.get(batch)
-    if choice is None:
-        choice = _choices[batch] = ThreadChoice(batch.num_envs)
-    return choice

@@ -32,7 +32,7 @@ from ..physics.params import N_WIND
 from . import _kernels as K
 from ._info import RENDER_MODES, check_render_mode, info_row, render_fps, reset_info, step_info
 from ._settings import Settings, build_settings, sample_episode
-from ._threads import for_batch
+from ._threads import ThreadChoice
 from .tethered_hover import EpisodeLengthSpec, settings_for_options
 
 __all__ = ["HoverBatch", "TetheredHoverVectorEnv"]
@@ -66,6 +66,7 @@ class HoverBatch:
         self._zeros_n3 = np.zeros((N, 3))
         self._zero_rows = np.zeros(N, dtype=np.int64)
         self._n_rows = rows
+        self.threads = ThreadChoice(N)  # serial or parallel steps, whichever has lately been faster
 
     # ---- resets ------------------------------------------------------------------------------
 
@@ -149,7 +150,7 @@ class HoverBatch:
         rows = np.minimum(steps1, self._n_rows - 1) if s.noise_on else self._zero_rows
         remaining = np.maximum(s.n_steps - steps1, 0)
         try:
-            new, a_clip, cmd, obs, rec, nodes = for_batch(self).run(
+            new, a_clip, cmd, obs, rec, nodes = self.threads.run(
                 K.step_batch, a, prev, times, times1, s.h, s.n_substeps, s.p, s.c, self.winds, self.gusts, s.n,
                 s.integrator, s.accurate_substeps, self.targets, s.e, self.prev_actions, self.noise, rows,
                 s.noise_std, s.obs_high, self.armed, remaining)
@@ -172,8 +173,8 @@ class HoverBatch:
         s = self.s
         a_clip, cmd = K.prepare_batch(a, prev, self.targets, s.c, s.e)
         try:
-            new = for_batch(self).run(sim.advance_batch, prev, cmd, times, s.h, s.n_substeps, s.p, s.c, self.winds,
-                                      self.gusts, s.n, s.integrator, s.accurate_substeps, learn=False)
+            new = self.threads.run(sim.advance_batch, prev, cmd, times, s.h, s.n_substeps, s.p, s.c, self.winds,
+                                   self.gusts, s.n, s.integrator, s.accurate_substeps, learn=False)
         except _PHYSICS_ERRORS:
             new = self._advance_each(prev, cmd, times)
         args = (prev, times1, s.p, s.c, self.winds, self.gusts, s.n, self.targets, a_clip, self.prev_actions, cmd,
