@@ -19,6 +19,7 @@ import numpy as np
 from .. import sim
 from ..config import ConfigError, SimConfig, from_dict
 from . import _kernels as K
+from .wind import _range as wind_range
 from .wind import make_wind
 
 if sys.version_info >= (3, 11):
@@ -129,16 +130,11 @@ def _target_range(value: Any, floor: float, reach: float | None) -> tuple[float,
     if not isinstance(value, dict) or set(value) != {"height", "radius"}:
         raise _err(key, f"must be None or a dict with keys 'height' ((low, high) m) and 'radius' (m), got {value!r}")
     height = value["height"]
-    if isinstance(height, (int, float, np.integer, np.floating)) and not isinstance(height, bool):
-        height = (height, height)
     try:
-        lo, hi = height
-    except (TypeError, ValueError):
-        raise _err(key, f"'height' must be a number or a (low, high) pair, got {height!r}") from None
-    lo, hi = _number(key, lo), _number(key, hi)
+        lo, hi = wind_range("'height'", height)  # a number, or a (low, high) pair with low <= high
+    except ValueError as exc:
+        raise _err(key, str(exc)) from None
     radius = _number(key, value["radius"], non_negative=True)
-    if lo > hi:
-        raise _err(key, f"'height' must have low <= high, got {height!r}")
     if lo <= floor:
         raise _err(key, f"'height' must be above floor_height = {floor} m (a hover there is a crash), got {height!r}")
     if reach is not None and math.hypot(hi, radius) > reach:
