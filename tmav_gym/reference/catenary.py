@@ -1,6 +1,6 @@
 """Independent reference: static shape of an elastic (extensible) catenary.
 
-Helper module for tests (not a test file).  It is deliberately written from
+Used by the statics tests and ``benchmarks.statics``.  It is deliberately written from
 the textbook equations (Irvine, *Cable Structures*, ch. 2; the same form is
 used by FAST/MAP mooring solvers) and shares no code with the simulator.
 
