@@ -1,4 +1,4 @@
-"""The lumped tether at rest against the continuous elastic catenary (benchmarks/catenary.py).
+"""The lumped tether at rest against the continuous elastic catenary (``tmav_gym.reference.catenary``).
 
     python -m benchmarks.statics
 
@@ -13,36 +13,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from benchmarks.catenary import elastic_catenary
 from tmav_gym import sim
 from tmav_gym.config import SimConfig
 from tmav_gym.physics import params as P
 from tmav_gym.physics.statics import static_residual, static_tether
+from tmav_gym.reference.catenary import elastic_catenary
+from tmav_gym.reference.static_tops import GRID_NODES, grid_tops
 
 TOP = np.array([2.0, 0.0, 9.5])
 NO_WIND = np.zeros(9)
 NO_GUSTS = np.zeros((0, 3))
-
-GRID_NODES = (3, 5, 9, 17, 33)
-VERTICAL_Z = (0.5, 2.0, 5.0, 9.0, 9.9, 9.99, 10.0 - 1e-5, 10.0, 10.0 + 1e-5, 10.0 + 5e-5, 10.0 + 1e-4, 10.0012,
-              10.01, 10.2, 10.5)  # m: hanging/draped below about L + 8.7e-5 m, taut and stretched above
-ASIDE = (1e-12, 1e-6, 1e-3, 5e-3, 1e-2 - 1e-9, 1e-2)  # m, horizontal distance from the anchor's vertical
-FAR = ((3.0, 0.0, 8.0), (2.0, 1.0, 9.5), (5.0, 0.0, 0.0), (0.3, 0.0, 2.0), (7.0, -2.0, 5.0), (0.05, 0.0, 9.0),
-       (-4.0, 3.0, 9.5),  # slack: sagging, hanging, draped on the ground
-       (8.0, 0.0, 6.0), (8.0, 0.0, 6.01), (6.0, 0.0, 8.2), (0.0, 10.3, 0.5), (-7.0, 7.0, 1.5))  # taut
-
-
-def grid_tops(n_nodes: int, L: float, w: float, ea: float) -> list[tuple[float, float, float]]:
-    """Vertical tops (m), with heights around L + l_u w ne (ne - 1) / (2 EA), where the vertical chain's
-    lowest element goes taut (w: a node's weight, N), the same heights 1e-12 m to 1 cm aside, and tops far aside."""
-    ne = n_nodes - 1
-    z_taut = L + (L / ne) * w * ne * (ne - 1) / (2.0 * ea)
-    zs = VERTICAL_Z + tuple(z_taut + dz for dz in (-1e-9, -1e-10, 0.0, 1e-10, 1e-9, 1e-6))
-    tops = [(0.0, 0.0, z) for z in zs]
-    tops += [(0.6 * d, -0.8 * d, z) for d in ASIDE for z in zs]
-    tops += [(-d, 0.0, z) for d in (1e-3, 1e-2 - 1e-9) for z in zs]
-    return tops + list(FAR)
-
 
 def grid_worst_residual() -> tuple[float, bool, int, tuple[float, float, float]]:
     """(largest unbalanced node force (N), ground, n_nodes, top) of ``static_tether`` over the grid."""

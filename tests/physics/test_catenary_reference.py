@@ -1,4 +1,4 @@
-"""Tests of the elastic-catenary reference helper (tests/physics/catenary.py)."""
+"""Tests of the elastic-catenary reference (``tmav_gym.reference.catenary``)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from benchmarks.catenary import elastic_catenary
+from tmav_gym.reference.catenary import elastic_catenary
 
 W_TETHER = 0.028 * 9.796  # N/m
 EA_TETHER = 2e9 * math.pi * 0.005**2  # N

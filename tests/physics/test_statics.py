@@ -1,4 +1,4 @@
-"""The tether at rest against the continuous elastic catenary (``catenary.py``, written from the
+"""The tether at rest against the continuous elastic catenary (``tmav_gym.reference.catenary``, written from the
 textbook equations, sharing no code with the simulator).
 
 Case: no wind, the vehicle held at [2, 0, 9.5] m (the 10 m tether sags), no ground.
@@ -28,8 +28,8 @@ from tmav_gym.config import SimConfig
 from tmav_gym.physics import params as P
 from tmav_gym.scenarios import kernel_settings
 
-from benchmarks.catenary import elastic_catenary
-from benchmarks.statics import GRID_NODES, grid_tops
+from tmav_gym.reference.catenary import elastic_catenary
+from tmav_gym.reference.static_tops import GRID_NODES, grid_tops
 
 TOP = np.array([2.0, 0.0, 9.5])
 L = 10.0
