@@ -33,49 +33,13 @@ import argparse
 import math
 
 import numpy as np
-from scipy.linalg import expm
 from scipy.optimize import lsq_linear
 
+from agents.headroom import CTRL_DT, axis_model, free_and_forced
 from tmav_gym.config import SimConfig
 
-CTRL_DT = 0.02  # s, the env's control step (the command is held over it)
 HORIZON = 4.0  # s, long enough for every recovery to end
 EPISODE = 10.0  # s, the env's episode (the RMS averages over it)
-
-
-def axis_model(lag: tuple[float, float] | None) -> tuple[np.ndarray, np.ndarray]:
-    """Discrete (A, b) of one axis, state [e, e_dot] or [e, e_dot, a, a_dot], input the commanded
-    acceleration held over a control step; ``lag`` = (w_a, zeta_a) puts the attitude loop between."""
-    if lag is None:
-        a = np.array([[0.0, 1.0], [0.0, 0.0]])
-        b = np.array([0.0, 1.0])
-    else:
-        w, z = lag
-        a = np.array([[0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [0, 0, -w * w, -2 * z * w]], dtype=float)
-        b = np.array([0.0, 0.0, 0.0, w * w])
-    k = a.shape[0]
-    m = expm(np.block([[a, b[:, None]], [np.zeros((1, k + 1))]]) * CTRL_DT)
-    return m[:k, :k], m[:k, k]
-
-
-def free_and_forced(ad, bd, horizon: float = HORIZON) -> tuple[np.ndarray, np.ndarray]:
-    """The position error's response to the start (``F x0``: rows = steps) and to the inputs
-    (``B u``, lower-triangular Toeplitz) over ``horizon`` (s)."""
-    steps = round(horizon / CTRL_DT)
-    k = ad.shape[0]
-    F = np.empty((steps, k))
-    impulse = np.empty(steps)
-    p = np.eye(k)
-    s = bd.copy()
-    for i in range(steps):
-        p = ad @ p
-        F[i] = p[0]
-        impulse[i] = s[0]
-        s = ad @ s
-    B = np.zeros((steps, steps))
-    for j in range(steps):
-        B[j:, j] = impulse[:steps - j]
-    return F, B
 
 
 def optimal_cost(F, B, x0, lo, hi) -> float:
@@ -112,7 +76,7 @@ def compare(starts, models, kp, kd) -> tuple[float, float]:
     """Mean episode RMS (eq 26, start recovery only) of the paper's law and of the optimum on the
     per-axis ``models`` [(ad, bd, lo, hi)] * 3."""
     rms_pd, rms_opt = [], []
-    responses = [free_and_forced(ad, bd) for ad, bd, _, _ in models]
+    responses = [free_and_forced(ad, bd, HORIZON) for ad, bd, _, _ in models]
     for e in starts:
         j_pd = j_opt = 0.0
         for axis, ((ad, bd, lo, hi), (F, B)) in enumerate(zip(models, responses)):

@@ -27,85 +27,13 @@ acceleration clipped to +-3 m/s^2 (the rotors need headroom for the attitude tor
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
-from scipy.optimize import lsq_linear
-
+from agents.headroom import mean_rms, mpc_law
 from agents.train_ppo import TEST_SEED, VALIDATION_SEED
-from benchmarks.free_flight_bound import CTRL_DT, axis_model, free_and_forced
-from benchmarks.free_flight_tuning import KD_Z, KP_Z, episodes_argument, mean_rms
+from benchmarks.free_flight_tuning import episodes_argument
 from tmav_gym.config import SimConfig
 from tmav_gym.envs import TetheredHoverVectorEnv
 
-HORIZON = 1.0  # s, the controller's look-ahead
-TERMINAL_WEIGHT = 5.0  # w_T, on e_H (m) and e_dot_H (m/s): keeps a short horizon from leaving the vehicle moving
-WINDOW = 2.5  # s of each episode under the predictive law; then kp, kd below
-KP, KD = 9.0, 5.0  # 1/s^2, 1/s: the tuning benchmark's best PD law
-A_Z_LIMIT = 3.0  # m/s^2, |vertical acceleration| the height loop may ask for
 LAMBDAS = (0.1, 0.3, 0.6, 1.0)  # s^2, lambda: a change of command (m/s^2) against position error (m)
-
-
-def prediction(lag: tuple[float, float] | None, smoothing: float) -> tuple[np.ndarray, np.ndarray, int]:
-    """(F, B, k): the stacked least-squares rows ``F x0 + B u`` (tracking, terminal, smoothing) of
-    one axis over the horizon; row k of the smoothing block holds lambda u_0, whose right-hand side
-    is lambda u_{-1}."""
-    ad, bd = axis_model(lag)
-    steps = round(HORIZON / CTRL_DT)
-    F, B = free_and_forced(ad, bd, HORIZON)
-    power = [np.linalg.matrix_power(ad, i) for i in range(steps + 1)]
-    F_end = TERMINAL_WEIGHT * power[steps][:2]
-    B_end = TERMINAL_WEIGHT * np.column_stack([(power[steps - 1 - j] @ bd)[:2] for j in range(steps)])
-    D = smoothing * (np.eye(steps) - np.eye(steps, k=-1))
-    rows_f = np.vstack([F, F_end, np.zeros((steps, ad.shape[0]))])
-    return rows_f, np.vstack([B, B_end, D]), F.shape[0] + 2
-
-
-def acceleration_and_jerk(obs: np.ndarray, thrust: np.ndarray, mass: float) -> tuple[np.ndarray, np.ndarray]:
-    """The world-frame acceleration from thrust and its rate (n, 3 each) read off the observation:
-    a = |T| Z_B / m and, at constant |T|, da/dt = |T| R (omega x e_3) / m = |T| (omega_y X_B -
-    omega_x Y_B) / m, with omega the body rate and X_B, Y_B the columns of R."""
-    x_b, y_b, z_b, w = obs[:, 6:9], obs[:, 9:12], obs[:, 12:15], obs[:, 15:18]
-    scale = thrust[:, None] / mass
-    return scale * z_b, scale * (x_b * w[:, 1:2] - y_b * w[:, 0:1])
-
-
-def mpc_law(cfg: SimConfig, n: int, lag: tuple[float, float] | None, smoothing: float):
-    """A thrust-vector law for ``mean_rms``: the receding-horizon controller for ``WINDOW`` seconds
-    of each episode (all envs start together), then the PD law."""
-    m, g = cfg.vehicle.mass, cfg.vehicle.gravity
-    tan_phi = math.tan(math.radians(cfg.controller.phi_max_deg))
-    F, B, first = prediction(lag, smoothing)
-    rhs = np.zeros(B.shape[0])
-    last_u = np.zeros((n, 2))
-    last_f = np.full(n, m * g)
-
-    def thrust(obs: np.ndarray) -> np.ndarray:
-        e, v = obs[:, 0:3], obs[:, 3:6]
-        thrust.max_tilt_deg = max(thrust.max_tilt_deg, math.degrees(math.acos(min(1.0, obs[:, 14].min()))))
-        a_z = np.clip(-KP_Z * e[:, 2] - KD_Z * v[:, 2], -A_Z_LIMIT, A_Z_LIMIT)
-        a_lim = 0.98 * (g + a_z) * tan_phi
-        a_xy = -KP * e[:, :2] - KD * v[:, :2]
-        if thrust.steps * CTRL_DT < WINDOW:
-            acc, jerk = acceleration_and_jerk(obs, last_f, m)
-            for i in range(n):
-                bound = a_lim[i] / math.sqrt(2.0)
-                for axis in range(2):
-                    x0 = np.array([e[i, axis], v[i, axis], acc[i, axis], jerk[i, axis]])[:F.shape[1]]
-                    rhs[:first] = -(F[:first] @ x0)
-                    rhs[first] = smoothing * last_u[i, axis]
-                    a_xy[i, axis] = lsq_linear(B, rhs, bounds=(-bound, bound), method="bvls").x[0]
-        norm = np.linalg.norm(a_xy, axis=1, keepdims=True)
-        a_xy *= np.minimum(1.0, a_lim[:, None] / np.maximum(norm, 1e-12))
-        command = m * np.column_stack([a_xy, g + a_z])
-        last_u[:] = a_xy
-        last_f[:] = np.linalg.norm(command, axis=1)
-        thrust.steps += 1
-        return command
-
-    thrust.steps = 0  # control steps taken (all envs start together)
-    thrust.max_tilt_deg = 0.0  # the largest body tilt seen (deg; the commands stay within phi_max)
-    return thrust
 
 
 def main() -> None:

@@ -20,47 +20,14 @@ beside the paper's law on the same episodes. About 2 minutes.
 from __future__ import annotations
 
 import argparse
-import math
 
-import numpy as np
-
+from agents.headroom import mean_rms, pd_law
 from agents.train_ppo import TEST_SEED, VALIDATION_SEED
 from tmav_gym.config import SimConfig
 from tmav_gym.envs import TetheredHoverVectorEnv
 
 DESIGNS = [(mp, tp) for mp in (0.02, 0.05, 0.1, 0.2) for tp in (1.2, 1.4, 1.6, 1.8, 2.0)]  # (M_p, t_p s)
 PD_GAINS = [(2.6, 2.5), (4.0, 3.0), (6.0, 4.0), (9.0, 5.0), (12.0, 6.0)]  # (kp 1/s^2, kd 1/s)
-KP_Z, KD_Z = 40.0, 8.0  # 1/s^2, 1/s: the height loop of the PD law
-
-
-def mean_rms(env: TetheredHoverVectorEnv, seed: int, thrust=None) -> float:
-    """Mean episode RMS error (eq 26) of one episode per env from seeds seed.. ; ``thrust``: a function
-    of the observations giving thrust vectors (direct mode), or None for the zero residual."""
-    n = env.num_envs
-    obs, _ = env.reset(seed=seed)
-    rms = np.full(n, np.nan)
-    zeros = np.zeros((n, 3))
-    while np.isnan(rms).any():
-        action = zeros if thrust is None else env.thrust_to_action(thrust(obs.astype(np.float64)))
-        obs, _, terminated, truncated, info = env.step(action)
-        done = (terminated | truncated) & np.isnan(rms)
-        rms[done] = info["episode_rms_error"][done]
-    return float(rms.mean())
-
-
-def pd_law(kp: float, kd: float, cfg: SimConfig):
-    m, g = cfg.vehicle.mass, cfg.vehicle.gravity
-    a_max = 0.98 * g * math.tan(math.radians(cfg.controller.phi_max_deg))
-
-    def thrust(obs: np.ndarray) -> np.ndarray:
-        e, v = obs[:, 0:3], obs[:, 3:6]
-        a_xy = -kp * e[:, :2] - kd * v[:, :2]
-        norm = np.linalg.norm(a_xy, axis=1, keepdims=True)
-        a_xy *= np.minimum(1.0, a_max / np.maximum(norm, 1e-12))
-        a_z = np.clip(-KP_Z * e[:, 2] - KD_Z * v[:, 2], -0.7 * g, 8.0)
-        return m * np.column_stack([a_xy, g + a_z])
-
-    return thrust
 
 
 def episodes_argument(doc: str) -> int:

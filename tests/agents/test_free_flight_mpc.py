@@ -1,11 +1,10 @@
-"""benchmarks/free_flight_mpc.py: the state it reads off the observation is the vehicle's, and its
-predictive law beats the paper's where the attitude is ideal."""
+"""agents.headroom's predictive law (``python -m benchmarks.free_flight_mpc``): the state it reads
+off the observation is the vehicle's, and it beats the paper's law where the attitude is ideal."""
 
 import numpy as np
 
 from agents.train_ppo import TEST_SEED
-from benchmarks.free_flight_mpc import acceleration_and_jerk, mpc_law
-from benchmarks.free_flight_tuning import mean_rms
+from agents.headroom import acceleration_and_jerk, mean_rms, mpc_law
 from tmav_gym.config import SimConfig
 from tmav_gym.envs import TetheredHoverVectorEnv
 

@@ -1,5 +1,5 @@
-"""benchmarks/free_flight_tuning.py: its episodes are tmav evaluate's, and its PD law keeps to the
-paper's tilt limit."""
+"""agents.headroom's ``mean_rms`` and PD law (``python -m benchmarks.free_flight_tuning``): its
+episodes are tmav evaluate's, and the PD law keeps to the paper's tilt limit."""
 
 import math
 
@@ -8,7 +8,7 @@ import numpy as np
 from agents.evaluate import run_episodes
 from agents.policy import load_policy
 from agents.train_ppo import TEST_SEED
-from benchmarks.free_flight_tuning import mean_rms, pd_law
+from agents.headroom import mean_rms, pd_law
 from tmav_gym.config import SimConfig
 from tmav_gym.envs import TetheredHoverVectorEnv
 
