@@ -21,7 +21,7 @@ evaluate`` beside the paper's law, with the vehicle's attitude loop (geometric, 
 limits) and with the ideal attitude (``attitude="ideal"``: Z_B follows the command at once; the
 model is then the double integrator). The height loop is the tuning benchmark's stiff PD, its
 acceleration clipped to +-3 m/s^2 (the rotors need headroom for the attitude torques); after
-``WINDOW`` the PD law of the tuning benchmark takes over (the recovery is over by then). About
+``agents.headroom.WINDOW`` the PD law of the tuning benchmark takes over (the recovery is over by then). About
 4 minutes.
 """
 
