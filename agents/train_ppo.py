@@ -398,7 +398,7 @@ def evaluate_baseline(env_kwargs: dict, episodes: int) -> float:
 
 
 def _cpu() -> str:
-    from tmav_gym.bench import cpu_name
+    from tmav_gym.machine import cpu_name
 
     return cpu_name()
 

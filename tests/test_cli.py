@@ -1,8 +1,8 @@
-"""The ``tmav`` command says so before a first run compiles the kernels."""
+"""The ``tmav`` command (``agents.cli``): a first run that compiles is announced; ``tmav bench`` runs."""
 
 import pytest
 
-from tmav_gym import cli
+from agents import cli
 
 
 def test_a_first_run_is_announced_until_the_entry_kernel_is_cached(tmp_path, monkeypatch, capsys):
@@ -24,3 +24,19 @@ def test_a_first_run_is_announced_until_the_entry_kernel_is_cached(tmp_path, mon
     assert not cli.kernels_compiled("reproduce")
     assert cli.main(["evaluate"]) == 0
     assert cli.FIRST_COMPILE_NOTICE not in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_tmav_bench_prints_every_figure():
+    """``tmav bench`` (benchmarks/speed.py) runs as a user runs it and reports positive figures."""
+    import json
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "agents.cli", "bench", "--quick", "--json", "--num-envs", "4"],
+                         capture_output=True, text=True, check=True, timeout=900).stdout
+    res = json.loads(out)
+    for key in ("sim_realtime_factor", "sim_realtime_factor_accurate", "sim_realtime_factor_free", "import_seconds",
+                "env_steps_per_s", "vec_env_steps_per_s", "env_kernel_us", "vec_kernel_ms"):
+        assert res[key] > 0, key
+    assert res["num_envs"] == 4 and res["machine"]["cores"] >= 1

@@ -1,4 +1,7 @@
-"""Each floor of the package imports only from the floors below it (read off the source, statically)."""
+"""Each floor imports only from the floors below it (read off the source, statically): inside the
+package physics < control < config < sim < envs < render/replay; above it ``agents`` (training,
+evaluation, the ``tmav`` CLI), and ``benchmarks`` on top. Tests import the installed packages only,
+never ``benchmarks``."""
 
 from __future__ import annotations
 
@@ -7,7 +10,8 @@ from pathlib import Path
 
 import pytest
 
-PACKAGE = Path(__file__).resolve().parents[1] / "tmav_gym"
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "tmav_gym"
 
 # module (or folder) -> the tmav_gym parts it may import
 ALLOWED = {
@@ -59,3 +63,40 @@ def test_the_checker_sees_an_upward_import():
     assert _package_imports("import tmav_gym.agents_like.x\nfrom tmav_gym.config import SimConfig\n", rel) == {
         "agents_like", "config"}
     assert _package_imports("from .tether import node_mass\n", rel) == {"physics"}
+
+
+def _top_level_imports(source: str) -> set[str]:
+    """The top-level module of every absolute import in ``source``, also those named in a string
+    to ``importlib.import_module`` (how a lazy import would hide one)."""
+    out = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            out.add(node.module.split(".")[0])
+        elif isinstance(node, ast.Import):
+            out.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+            head = node.value.split(".")[0]
+            if head in ("agents", "benchmarks") and "." in node.value and " " not in node.value:
+                out.add(head)
+    return out
+
+
+def test_the_package_imports_no_agents_and_no_benchmarks():
+    for path in sorted(PACKAGE.rglob("*.py")):
+        bad = _top_level_imports(path.read_text()) & {"agents", "benchmarks"}
+        assert not bad, f"{path.relative_to(ROOT)} imports {sorted(bad)}"
+
+
+def test_agents_and_tests_import_no_benchmarks():
+    for path in sorted((ROOT / "agents").rglob("*.py")):
+        if path.name == "cli.py":  # the tmav command runs everything, ``tmav bench`` included
+            continue
+        assert "benchmarks" not in _top_level_imports(path.read_text()), path.relative_to(ROOT)
+    for path in sorted((ROOT / "tests").rglob("*.py")):
+        assert "benchmarks" not in _top_level_imports(path.read_text()), path.relative_to(ROOT)
+
+
+def test_the_import_checker_sees_lazy_and_dotted_imports():
+    assert _top_level_imports('import importlib\nimportlib.import_module("agents.evaluate")\n') == {"importlib", "agents"}
+    assert _top_level_imports("from benchmarks.speed import run\nimport numpy as np\n") == {"benchmarks", "numpy"}
+    assert _top_level_imports('print("agents and benchmarks.")\n') == set()

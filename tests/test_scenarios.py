@@ -1,4 +1,4 @@
-"""The paper's Section 4 runs (``tmav_gym.scenarios``) and the ``tmav`` command (``tmav_gym.cli``)."""
+"""The paper's Section 4 runs (``tmav_gym.scenarios``) and the ``tmav`` command (``agents.cli``)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,8 @@ import types
 import numpy as np
 import pytest
 
-from tmav_gym import cli, scenarios
+from agents import cli
+from tmav_gym import scenarios
 from tmav_gym.config import SimConfig
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -298,14 +299,14 @@ def test_every_subcommand_is_in_the_parser():
     parser = cli.build_parser()
     choices = parser._subparsers._group_actions[0].choices
     assert {"reproduce", "bench", "train", "evaluate", "replay"} <= set(choices)
-    assert cli.DELEGATED["bench"][:2] == ("tmav_gym.bench", "main")
+    assert cli.DELEGATED["bench"][:2] == ("benchmarks.speed", "main")
     assert cli.DELEGATED["train"][:2] == ("agents.train_ppo", "cli")
     assert cli.DELEGATED["evaluate"][:2] == ("agents.evaluate", "cli")
     assert cli.DELEGATED["replay"][:2] == ("agents.replay", "cli")
 
 
 def test_help_is_lazy():
-    code = ("import sys; from tmav_gym import cli\n"
+    code = ("import sys; from agents import cli\n"
             "try:\n    cli.main(['--help'])\nexcept SystemExit as e:\n    assert e.code == 0\n"
             "heavy = [m for m in ('numba', 'matplotlib', 'scipy', 'tmav_gym.sim', 'tmav_gym.scenarios') "
             "if m in sys.modules]\n"

@@ -11,7 +11,7 @@ import sys
 import pytest
 
 from agents.evaluate import SHIPPED
-from tmav_gym import cli
+from agents import cli
 
 TETHERED = str(SHIPPED / "residual_tethered")
 QUICK = ["--paper-episodes", "1", "--random-episodes", "1"]

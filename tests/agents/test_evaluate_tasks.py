@@ -8,10 +8,11 @@ import json
 import numpy as np
 import pytest
 
+from agents import cli
 from agents.evaluate import (PAPER_SEED, TASK_NAMES, TASK_SEED, evaluate, play_episodes, saturated)
 from agents.policy import load_policy
 from agents.train_ppo import TEST_SEED, TRAIN_SEED_BASE, VALIDATION_SEED
-from tmav_gym import TASKS, cli
+from tmav_gym import TASKS
 from tmav_gym.physics.params import C_F_MAX, C_F_MIN, C_PHI_MAX
 from tmav_gym.envs import TetheredHoverEnv
 

@@ -140,7 +140,7 @@ def test_free_flight(tmp_path, capsys):
 
 
 def test_tmav_dispatches_to_agents_replay(tmp_path):
-    from tmav_gym.cli import DELEGATED, main
+    from agents.cli import DELEGATED, main
 
     assert DELEGATED["replay"][:2] == ("agents.replay", "cli")
     assert main(["replay", "--policy", "paper", "--seconds", "0.04", "--out", str(tmp_path)]) == 0

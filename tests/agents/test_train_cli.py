@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from tmav_gym import cli
+from agents import cli
 
 CONFIG = (
     "[env]\ntethered = true\naction_mode = \"residual\"\n"

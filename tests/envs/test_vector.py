@@ -155,14 +155,6 @@ def test_sb3_ppo_learns_briefly(warm):
     assert len(model.ep_info_buffer) > 0  # episodes logged from the "episode" infos (ep_rew_mean)
 
 
-def test_env_speed_runs(warm):
-    from tmav_gym.envs import env_speed
-
-    out = env_speed(num_envs=4, steps=20, seconds=None)
-    for key in ("env_steps_per_s", "vec_env_steps_per_s", "env_kernel_us", "vec_kernel_ms"):
-        assert out[key] > 0
-
-
 def test_baseline_policy_through_vecnormalize_and_evaluate_policy(warm):
     import warnings
 

@@ -1,7 +1,7 @@
 """Gymnasium envs of the tethered octocopter: single (:class:`TetheredHoverEnv`), batched
 (:class:`TetheredHoverVectorEnv`, a Gymnasium ``VectorEnv``; :class:`TetheredHoverSB3VecEnv`,
-a stable-baselines3 ``VecEnv``), the paper's controller as a policy (:class:`BaselinePolicy`),
-wind specifications (:mod:`tmav_gym.envs.wind`) and a speed benchmark (:func:`env_speed`).
+a stable-baselines3 ``VecEnv``), the paper's controller as a policy (:class:`BaselinePolicy`) and
+wind specifications (:mod:`tmav_gym.envs.wind`).
 
 ``TetheredHoverSB3VecEnv`` imports stable-baselines3 (and torch) only when first accessed.
 """
@@ -22,7 +22,6 @@ __all__ = [
     "TetheredHoverEnv",
     "TetheredHoverSB3VecEnv",
     "TetheredHoverVectorEnv",
-    "env_speed",
     "make_wind",
     "paper_wind",
 ]
@@ -33,8 +32,4 @@ def __getattr__(name):
         from .sb3_vec import TetheredHoverSB3VecEnv
 
         return TetheredHoverSB3VecEnv
-    if name == "env_speed":
-        from .bench import env_speed
-
-        return env_speed
     raise AttributeError(f"module 'tmav_gym.envs' has no attribute {name!r}")

@@ -1,4 +1,5 @@
-"""The ``tmav`` console command.
+"""The ``tmav`` console command. It lives on the top floor (``agents``), the one place that may
+import everything: the simulator, the envs, the agents and the benchmarks.
 
     tmav reproduce [--out DIR] [--json] [--attitude geometric|ideal] [--config FILE]
     tmav bench | train | evaluate | replay ...   (arguments are passed on to their modules)
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 import os
 import sys
 from collections.abc import Sequence
@@ -18,14 +20,14 @@ from pathlib import Path
 # subcommand -> (module, function, what it does). Each function gets the list of the remaining
 # command-line strings (everything after the subcommand) and returns an exit code or None.
 DELEGATED = {
-    "bench": ("tmav_gym.bench", "main", "speed benchmarks of the simulator kernels"),
+    "bench": ("benchmarks.speed", "main", "speed benchmarks of the simulator and the envs"),
     "train": ("agents.train_ppo", "cli", "train a PPO agent"),
     "evaluate": ("agents.evaluate", "cli", "evaluate agents against the paper's controller"),
     "replay": ("agents.replay", "cli", "replay episodes in Rerun"),
 }
 
 
-# subcommand -> the kernel it runs first (source file under tmav_gym, function). numba writes a
+# subcommand -> the kernel it runs first (source file under the tmav_gym package, function). numba writes a
 # cache index for it once it has compiled it on this machine; without one, the command is about
 # to compile for minutes, which a first run should say instead of looking hung.
 ENTRY_KERNELS = {"reproduce": ("sim.py", "run_baseline")} | {
@@ -41,7 +43,8 @@ def kernels_compiled(command: str) -> bool:
     if command not in ENTRY_KERNELS:
         return True
     source, function = ENTRY_KERNELS[command]
-    path = Path(__file__).resolve().parent / source
+    # the package's folder, found without importing it (its import loads numba)
+    path = Path(importlib.util.find_spec("tmav_gym").origin).resolve().parent / source
     pattern = f"{path.stem}.{function}-*.nbi"
     if os.environ.get("NUMBA_CACHE_DIR"):
         return next(Path(os.environ["NUMBA_CACHE_DIR"]).rglob(pattern), None) is not None
@@ -130,8 +133,8 @@ def _delegate(name: str, rest: Sequence[str]) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     import json
 
-    from . import scenarios
-    from .config import ConfigError, SimConfig, load_config
+    from tmav_gym import scenarios
+    from tmav_gym.config import ConfigError, SimConfig, load_config
 
     base = SimConfig() if args.fast else None
     if args.config is not None:
