@@ -123,7 +123,7 @@ def _parse_wind(wind: Any) -> Any:
 
 def _element_tension(state: np.ndarray, p: np.ndarray, n: int) -> np.ndarray:
     """Axial force of every element (N, >= 0) on a true state, as the simulator computes it."""
-    from tmav_gym.physics.integrate import tether_arrays
+    from tmav_gym.physics.tether import tether_arrays
     from tmav_gym.physics.tether import element_geometry, tether_tension
 
     nodes, vel = tether_arrays(np.ascontiguousarray(state, dtype=np.float64), n)

@@ -1,19 +1,22 @@
 """Do freshly compiled kernels and the same kernels loaded from numba's cache give the same bits?
 
-    python -m benchmarks.cache_bits
+    python -m benchmarks.cache_bits          # table
+    python -m benchmarks.cache_bits --json   # {"alone": ..., "block": ..., "full block": ...}
 
 Runs one computation in two new processes that share an empty ``NUMBA_CACHE_DIR``: the first
 compiles the kernels (and writes the cache), the second loads them. The computation: 100 control
-steps of a 4-env block (``sim.advance_block``, the lane kernels) and of each env alone
-(``sim.advance``, the one-state kernels), tethered, light turbulence, a held command, from a start
-the first process writes for the second. Prints the largest difference of each result. About 2.5
-minutes (the first process compiles). Both are 0 (``tests/physics/test_cache_bits.py``) since the
-kernels compile without value-changing fast-math flags (``physics.params.FASTMATH``); with them,
-the lane kernels differed by 9.66e-14 and the one-state kernels by 2.92e-13.
+steps, tethered, light turbulence, a held command, from a start the first process writes for the
+second, of each of the three compiled forms of the ROS2 step (``physics.lanes``): four simulations
+alone (``sim.advance``: a block of one lane, the width fixed at one), the four as one block
+(``sim.advance_block``, the run-time width) and a full block of ``BLOCK_LANES`` (the width fixed at
+that). Prints the largest difference of each result. About 2.5 minutes (the first process compiles).
+All are 0 (``tests/physics/test_cache_bits.py``) since the kernels compile without value-changing
+fast-math flags (``physics.params.FASTMATH``); with them, the block kernels differed by 9.66e-14.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -24,6 +27,8 @@ import numpy as np
 
 STEPS = 100  # control steps
 COMMAND = (0.5, -0.3, 21.0)  # N, a held thrust vector near hover
+KERNELS = {"alone": "sim.advance (width one)", "block": "sim.advance_block, 4 lanes (run-time width)",
+           "full block": "sim.advance_block, BLOCK_LANES lanes (fixed width)"}
 
 
 def compute(inputs: Path, out: Path) -> None:
@@ -31,28 +36,27 @@ def compute(inputs: Path, out: Path) -> None:
     from tmav_gym import sim
     from tmav_gym.envs import TetheredHoverVectorEnv
 
-    env = TetheredHoverVectorEnv(num_envs=4, turbulence="light", wind="random")
+    n_env = sim.BLOCK_LANES
+    env = TetheredHoverVectorEnv(num_envs=n_env, turbulence="light", wind="random")
     batch, s = env._batch, env._batch.s
     if not inputs.exists():
         env.reset(seed=100)
         np.savez(inputs, states=batch.states, winds=batch.winds, gusts=batch.gusts)
     start = np.load(inputs)
     winds, gusts = start["winds"], start["gusts"]
-    block = start["states"].copy()
-    alone = start["states"].copy()
-    cmd = np.tile(COMMAND, (4, 1))
+    results = {key: start["states"].copy() for key in KERNELS}
+    cmd = np.tile(COMMAND, (n_env, 1))
     for k in range(STEPS):
-        t = np.full(4, k * s.ctrl_dt)
-        new = np.empty_like(block)
-        sim.advance_block(block, cmd, t, 0, 4, s.h, s.n_substeps, s.p, s.c, winds, gusts, s.n, s.integrator,
-                          s.accurate_substeps, new)
-        block = new
-        alone = np.array([sim.advance(alone[i], cmd[i], t[i], s.h, s.n_substeps, s.p, s.c, winds[i], gusts[i], s.n,
-                                      s.integrator, s.accurate_substeps) for i in range(4)])
-    np.savez(out, block=block, alone=alone)
-
-
-KERNELS = {"block": "sim.advance_block (lane kernels)", "alone": "sim.advance (one-state kernels)"}
+        t = np.full(n_env, k * s.ctrl_dt)
+        for key, lanes in (("block", 4), ("full block", n_env)):
+            new = results[key].copy()
+            sim.advance_block(results[key], cmd, t, 0, lanes, s.h, s.n_substeps, s.p, s.c, winds, gusts, s.n,
+                              s.integrator, s.accurate_substeps, new)
+            results[key] = new
+        for i in range(4):
+            results["alone"][i] = sim.advance(results["alone"][i], cmd[i], t[i], s.h, s.n_substeps, s.p, s.c,
+                                              winds[i], gusts[i], s.n, s.integrator, s.accurate_substeps)
+    np.savez(out, **{key: (v if key == "full block" else v[:4]) for key, v in results.items()})
 
 
 def largest_differences() -> dict[str, float]:
@@ -75,7 +79,10 @@ def main() -> None:
         compute(Path(sys.argv[2]), Path(sys.argv[3]))
         return
     differences = largest_differences()
-    print(f"{STEPS} control steps, 4 envs; largest difference, freshly compiled against cache-loaded kernels:")
+    if "--json" in sys.argv[1:]:
+        print(json.dumps(differences))
+        return
+    print(f"{STEPS} control steps; largest difference, freshly compiled against cache-loaded kernels:")
     for key, what in KERNELS.items():
         print(f"  {what}: {differences[key]:.3g}")
 

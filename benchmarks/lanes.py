@@ -23,7 +23,7 @@ from tmav_gym.envs import _kernels as K
 from tmav_gym.envs.vector import TetheredHoverVectorEnv
 from tmav_gym.physics import lanes as L
 from tmav_gym.physics.params import P_MASS
-from tmav_gym.physics.tether import node_mass
+from tmav_gym.physics.tether import tether_constants
 
 LANES = 32
 REPEATS = 500
@@ -48,8 +48,8 @@ def _rates(Y, p, winds, gusts, n, reps):
     wrench[0] = 60.0
     t = np.zeros(Y.shape[1])
     for _ in range(reps):
-        L.rates_lanes(Y, wrench, t, 0.0, p, winds, gusts, 0, n, ws[0], ws, Y.shape[1])
-    return ws[0]
+        L.rates_lanes(Y, wrench, t, 0.0, p, winds, gusts, 0, n, ws.f0, ws, Y.shape[1])
+    return ws.f0
 
 
 @njit(cache=True)
@@ -58,32 +58,35 @@ def _prepared(Y, p, winds, gusts, n, h):
     ws = L.lane_workspace(n, Y.shape[0], Y.shape[1])
     wrench = np.zeros((4, Y.shape[1]))
     wrench[0] = 60.0
-    L.rates_lanes(Y, wrench, np.zeros(Y.shape[1]), 0.0, p, winds, gusts, 0, n, ws[0], ws, Y.shape[1])
-    ws[9][:] = True
-    ws[16][:] = True
+    L.rates_lanes(Y, wrench, np.zeros(Y.shape[1]), 0.0, p, winds, gusts, 0, n, ws.f0, ws, Y.shape[1])
+    ws.active[:] = True
+    ws.todo[:] = True
     return ws
 
 
 @njit(cache=True)
 def _jacobian(Y, p, ws, n, reps):
     for _ in range(reps):
-        L._axial_jacobian_lanes(ws[4], ws[5], ws[6], Y, ws[7], ws[9], p, n, ws[10], ws[11], ws[16], Y.shape[1])
-    return ws[10]
+        L._axial_jacobian_lanes(ws.axis, ws.length, ws.rate, Y, ws.tension, ws.active, p, n, ws.kx, ws.kv, ws.todo,
+                                Y.shape[1])
+    return ws.kx
 
 
 @njit(cache=True)
 def _factorise(p, ws, n, h, reps):
     for _ in range(reps):
-        L._factorise_all(ws[10], ws[11], node_mass(n, p), p[P_MASS], L.GAMMA * h, n - 1, ws[12], ws[16])
-    return ws[12]
+        L._factorise_all(ws.kx, ws.kv, tether_constants(n, p).node_mass, p[P_MASS], L.GAMMA * h, n - 1, ws.factors,
+                         ws.todo, ws.todo.shape[0])
+    return ws.factors
 
 
 @njit(cache=True)
 def _solve(p, ws, n, h, reps):
     for _ in range(reps):
-        ws[2][:] = ws[0]
-        L._solve_all(ws[10], ws[12], node_mass(n, p), p[P_MASS], L.GAMMA * h, ws[2], ws[20], n, ws[16])
-    return ws[2]
+        ws.k1[:] = ws.f0
+        L._solve_all(ws.kx, ws.factors, tether_constants(n, p).node_mass, p[P_MASS], L.GAMMA * h, ws.k1, ws.sb, n,
+                     ws.todo, ws.todo.shape[0])
+    return ws.k1
 
 
 @njit(cache=True)

@@ -13,36 +13,14 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .control.attitude import (
-    _attitude_wrench4,
-    _desired_attitude9,
-    geometric_wrench4,
-    ideal_attitude_into,
-)
+from .control.attitude import _desired_attitude9, geometric_wrench4, ideal_attitude_into
 from .control.saturated import _saturate3, _saturated_thrust_vector3
-from .physics.integrate import (
-    _step_fixed_inplace,
-    _step_substepped_inplace,
-    _workspace,
-)
-from .physics.lanes import (
-    BLOCK_LANES,
-    lane_workspace,
-    project_lanes,
-    ros2_lanes,
-)
+from .physics.lanes import BLOCK_LANES, lane_workspace, ros2_substeps
 from .physics.params import (
     FASTMATH,
     P_ATT_IDEAL,
-    P_DAMPING,
-    P_EA,
-    P_GRAVITY,
     P_GROUND_ON,
     P_LINEAR_DENSITY,
-    P_RHO,
-    P_TENSION_ONLY,
-    P_TETHER_CD,
-    P_TETHER_DIAM,
     P_TETHER_LENGTH,
     P_TETHER_ON,
     P_YAW_CMD,
@@ -54,7 +32,7 @@ from .physics.params import (
     state_size,
 )
 from .physics.statics import following_velocities, ground_coil, static_tether
-from .physics.tether import element_axial, element_end_forces
+from .physics.tether import element_axial, element_end_forces, tether_constants
 from .physics.vehicle import _rotation9
 from .physics.wind import _wind_velocity3
 
@@ -75,40 +53,17 @@ MAX_NODES_FIXED = 33
 # BLOCK_LANES (from physics.lanes): at most this many simulations per block (one parallel iteration) of a batch
 
 
-@njit(cache=True, fastmath=FASTMATH, inline="always")
-def _physics_step_inplace(y, thrust_cmd, t, h, p, wind, gusts, n, integrator, accurate_substeps, ws):
-    """``physics_step`` on y in place, with a ``_workspace`` reused across steps."""
-    f, tau0, tau1, tau2 = _attitude_wrench4(y, thrust_cmd, p)
-    if integrator == INTEGRATOR_ACCURATE:
-        _step_substepped_inplace(y, f, tau0, tau1, tau2, t, h, p, wind, gusts, n, accurate_substeps, ws)
-    else:
-        _step_fixed_inplace(y, f, tau0, tau1, tau2, t, h, p, wind, gusts, n, ws)
-
-
-@njit(cache=True, fastmath=FASTMATH)
-def physics_step(state, thrust_cmd, t, h, p, wind, gusts, n, integrator, accurate_substeps):
-    """One physics step of h seconds under a held thrust-vector command; returns the new state."""
-    y = state.copy()
-    _physics_step_inplace(y, thrust_cmd, t, h, p, wind, gusts, n, integrator, accurate_substeps,
-                          _workspace(n, y.shape[0]))
-    return y
-
-
-@njit(cache=True, fastmath=FASTMATH)
-def _advance_inplace(y, thrust_cmd, t, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps, ws, cmd):
-    """``advance`` on y in place; ``ws`` a ``_workspace``, ``cmd`` a (3,) scratch for the saturated command."""
-    cmd[0], cmd[1], cmd[2] = _saturate3(thrust_cmd[0], thrust_cmd[1], thrust_cmd[2], c)
-    for k in range(n_substeps):
-        _physics_step_inplace(y, cmd, t + k * h, h, p, wind, gusts, n, integrator, accurate_substeps, ws)
-
-
 @njit(cache=True, fastmath=FASTMATH)
 def advance(state, thrust_cmd, t, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps):
-    """A control step: saturate the command (f_min, f_max, phi_max), then ``n_substeps`` physics steps."""
-    y = state.copy()
-    _advance_inplace(y, thrust_cmd, t, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps,
-                     _workspace(n, y.shape[0]), np.empty(3))
-    return y
+    """A control step of one simulation: saturate the command (f_min, f_max, phi_max), then
+    ``n_substeps`` physics steps; returns the new state. A block of one lane (``advance_block``): the
+    same compiled code, and so the same bits, as the single env and as env i of a batch."""
+    m = state.shape[0]
+    out = np.empty((1, m))
+    advance_block(state.copy().reshape(1, m), thrust_cmd.copy().reshape(1, 3), np.full(1, t), 0, 1, h, n_substeps,
+                  p, c, wind.copy().reshape(1, wind.shape[0]), gusts.copy().reshape(1, gusts.shape[0], 3), n,
+                  integrator, accurate_substeps, out)
+    return out[0]
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
@@ -146,10 +101,8 @@ def tether_readout_into(state, t, p, wind, gusts, n, nodes_out):
             nodes_out[b + 1, k] = state[S_NODES + 3 * b + k]
     if p[P_TETHER_ON] == 0.0:
         return 0.0, 0.0, 0.0, 0.0, 0.0
-    ne = n - 1
-    l_u = p[P_TETHER_LENGTH] / ne
-    ea, d = p[P_EA], p[P_DAMPING]
-    tension_only = p[P_TENSION_ONLY] != 0.0
+    tc = tether_constants(n, p)
+    l_u, ea, d, tension_only = tc.l_u, tc.ea, tc.damping, tc.tension_only
     # the anchor's element: from O (at rest) to node 1 (the vehicle when n = 2)
     j1 = iv if nf > 0 else S_VEL
     _, _, _, _, _, t_anchor = element_axial(nodes_out[1, 0], nodes_out[1, 1], nodes_out[1, 2], state[j1],
@@ -164,10 +117,9 @@ def tether_readout_into(state, t, p, wind, gusts, n, nodes_out):
         nodes_out[n - 1, 0] - nodes_out[n - 2, 0], nodes_out[n - 1, 1] - nodes_out[n - 2, 1],
         nodes_out[n - 1, 2] - nodes_out[n - 2, 2], vb0 - va0, vb1 - va1, vb2 - va2, l_u, ea, d, tension_only)
     air0, air1, air2 = _wind_velocity3(t, wind, gusts)
-    kd = 0.5 * p[P_RHO] * p[P_TETHER_CD] * p[P_TETHER_DIAM] * l_u
-    half_weight = 0.5 * p[P_LINEAR_DENSITY] * l_u * p[P_GRAVITY]
     _, _, _, f0, f1, f2 = element_end_forces(t0, t1, t2, t_vehicle, air0 - 0.5 * (va0 + vb0),
-                                             air1 - 0.5 * (va1 + vb1), air2 - 0.5 * (va2 + vb2), kd, half_weight)
+                                             air1 - 0.5 * (va1 + vb1), air2 - 0.5 * (va2 + vb2), tc.drag_k,
+                                             tc.half_weight)
     return f0, f1, f2, max(t_vehicle, 0.0), max(t_anchor, 0.0)
 
 
@@ -197,15 +149,20 @@ def run_baseline(state0, target, t0, h, n_steps, ctrl_every, p, c, wind, gusts, 
     states[0] = state0
     f, _, _, _ = tether_readout(state0, t0, p, wind, gusts, n)
     forces[0] = f
-    y = state0.copy()
-    ws = _workspace(n, m)
-    cmd = baseline_command(y, target, c)
+    # one simulation as a block of one lane (``_advance_lanes``, the single env's compiled step)
+    Y = state0.copy().reshape(m, 1)
+    y = Y.reshape(m)  # the same memory as a state vector
+    winds, gusts1 = wind.copy().reshape(1, wind.shape[0]), gusts.copy().reshape(1, gusts.shape[0], 3)
+    ws = lane_workspace(n, m, 1)
+    CMD = np.empty((3, 1))
+    T = np.empty(1)
     for k in range(n_steps):
         t = t0 + k * h
         if k % ctrl_every == 0:
             b0, b1, b2 = _baseline_command3(y, target, c)
-            cmd[0], cmd[1], cmd[2] = _saturate3(b0, b1, b2, c)
-        _physics_step_inplace(y, cmd, t, h, p, wind, gusts, n, integrator, accurate_substeps, ws)
+            CMD[0, 0], CMD[1, 0], CMD[2, 0] = _saturate3(b0, b1, b2, c)
+        T[0] = t
+        _advance_lanes(Y, CMD, T, 0, h, 1, p, winds, gusts1, n, integrator, accurate_substeps, ws)
         if (k + 1) % record_every == 0:
             r = (k + 1) // record_every
             states[r] = y
@@ -249,9 +206,10 @@ def initial_state(
         nf = n_nodes - 2
         y[S_NODES:S_NODES + 3 * nf] = nodes.ravel()
         if np.any(y[S_VEL:S_VEL + 3] != 0.0):
-            l_u = params[P_TETHER_LENGTH] / (n_nodes - 1)
+            tc = tether_constants(n_nodes, params)
+            # the mass one element drags along, lambda l_u
             y[S_NODES + 3 * nf:S_NODES + 6 * nf] = following_velocities(
-                nodes, top, y[S_VEL:S_VEL + 3], l_u, params[P_LINEAR_DENSITY] * l_u, params[P_DAMPING],
+                nodes, top, y[S_VEL:S_VEL + 3], tc.l_u, params[P_LINEAR_DENSITY] * tc.l_u, tc.damping,
                 follow_time, params[P_GROUND_ON] != 0.0).ravel()
     return y
 
@@ -296,6 +254,24 @@ def _attitude_wrench_lanes(Y, CMD, ATT, p, wrench):
         wrench[0, l], wrench[1, l], wrench[2, l], wrench[3, l] = w0, w1, w2, w3
 
 
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _advance_lanes(Y, CMD, T, lo, h, n_substeps, p, winds, gusts, n, integrator, accurate_substeps, ws):
+    """A control step of every lane of a block, in place: the saturated commands CMD (3, W) held,
+    ``n_substeps`` physics steps of h from the times T (W,) (the attitude loop, then the integrator:
+    one ROS2 step, or ``accurate_substeps`` of them with INTEGRATOR_ACCURATE). ``ws``: a
+    ``lane_workspace``. Inlined into its two callers (``advance_block``, ``run_baseline``)."""
+    w = Y.shape[1]
+    ATT = np.empty((10, w))
+    t_step = np.empty(w)
+    substeps = accurate_substeps if integrator == INTEGRATOR_ACCURATE else 1
+    _command_attitude_lanes(CMD, p, ATT)
+    for k in range(n_substeps):
+        for l in range(w):
+            t_step[l] = T[l] + k * h
+        _attitude_wrench_lanes(Y, CMD, ATT, p, ws.wrench)
+        ros2_substeps(Y, ws.wrench, t_step, h, substeps, p, winds, gusts, lo, n, ws)
+
+
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def advance_block(states, thrust_cmds, times, lo, hi, h, n_substeps, p, c, winds, gusts, n, integrator,
                   accurate_substeps, out):
@@ -303,33 +279,17 @@ def advance_block(states, thrust_cmds, times, lo, hi, h, n_substeps, p, c, winds
     ``thrust_cmds`` (N, 3), ``times`` (N,), ``winds``, ``gusts`` in; the new states into rows of ``out``."""
     w = hi - lo
     m = states.shape[1]
-    ws = lane_workspace(n, m, w)
-    wrench = ws[14]
     Y = np.empty((m, w))
     CMD = np.empty((3, w))
-    ATT = np.empty((10, w))
-    t_step = np.empty(w)
-    t_sub = np.empty(w)
+    T = np.empty(w)
     for l in range(w):
         i = lo + l
         for j in range(m):
             Y[j, l] = states[i, j]
         CMD[0, l], CMD[1, l], CMD[2, l] = _saturate3(thrust_cmds[i, 0], thrust_cmds[i, 1], thrust_cmds[i, 2], c)
-    _command_attitude_lanes(CMD, p, ATT)
-    for k in range(n_substeps):
-        for l in range(w):
-            t_step[l] = times[lo + l] + k * h
-        _attitude_wrench_lanes(Y, CMD, ATT, p, wrench)
-        if integrator == INTEGRATOR_ACCURATE:
-            hs = h / accurate_substeps
-            for j in range(accurate_substeps):
-                for l in range(w):
-                    t_sub[l] = t_step[l] + j * hs
-                ros2_lanes(Y, wrench, t_sub, hs, p, winds, gusts, lo, n, ws)
-                project_lanes(Y, n, p)
-        else:
-            ros2_lanes(Y, wrench, t_step, h, p, winds, gusts, lo, n, ws)
-            project_lanes(Y, n, p)
+        T[l] = times[i]
+    _advance_lanes(Y, CMD, T, lo, h, n_substeps, p, winds, gusts, n, integrator, accurate_substeps,
+                   lane_workspace(n, m, w))
     for l in range(w):
         for j in range(m):
             out[lo + l, j] = Y[j, l]

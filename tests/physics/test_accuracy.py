@@ -1,4 +1,4 @@
-"""The integrator against a Radau reference of the same model (benchmarks/accuracy.py), 10 s of
+"""The integrator against a Radau reference of the same model (tmav_gym.reference.radau), 10 s of
 9 m/s 0.5 Hz X wind per case. The bars are the project's: taut 1 mm / 2 % tension RMS;
 slack-and-snap 1 cm / 5 % of the 20 ms force. The default 2 ms step must meet the taut bar;
 the accurate mode must meet all of them."""
@@ -6,7 +6,7 @@ the accurate mode must meet all of them."""
 import numpy as np
 import pytest
 
-from benchmarks.accuracy import BARS, CASES, compare, reference_run, scheme_run
+from tmav_gym.reference.radau import BARS, CASES, compare, reference_run, scheme_run
 
 pytestmark = pytest.mark.slow
 

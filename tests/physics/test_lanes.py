@@ -1,5 +1,6 @@
-"""The block-of-lanes step (``physics.lanes``, ``sim.advance_block``) against the one-state step, and
-the independence of lanes: a simulation gets the same bits whatever block it sits in."""
+"""The block-of-lanes step (``physics.lanes``, ``sim.advance_block``): a simulation gets the same bits
+whatever block it sits in, alone (``sim.advance``, a block of one lane at the fixed width one) or in a
+batch (the fixed full-block width and the general one)."""
 
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ def _batch(cfg: SimConfig, seed: int = 3):
 @pytest.mark.parametrize("tethered, integrator, attitude", [
     (True, "fixed", "geometric"), (False, "fixed", "geometric"), (True, "accurate", "geometric"),
     (True, "fixed", "ideal")])
-def test_block_step_matches_the_one_state_step(tethered, integrator, attitude):
+def test_a_simulation_alone_gets_the_bits_it_gets_in_a_batch(tethered, integrator, attitude):
     cfg = SimConfig().replace(tethered=tethered, sim={"integrator": integrator}, attitude={"mode": attitude})
     if integrator == "accurate":
         cfg = cfg.replace(sim={"substeps": 4})
@@ -40,9 +41,7 @@ def test_block_step_matches_the_one_state_step(tethered, integrator, attitude):
     lanes = sim.advance_batch(states, cmds, times, h, 10, p, c, winds, gusts, n, code, sub, 2)
     for i in range(N):
         one = sim.advance(states[i], cmds[i], times[i], h, 10, p, c, winds[i], gusts[i], n, code, sub)
-        # the same arithmetic in another order (the one-state kernels use fast-math): agreement to
-        # rounding, on states of order 10 m and 10 m/s, after 10 steps of a stiff system
-        np.testing.assert_allclose(lanes[i], one, rtol=0, atol=1e-9, err_msg=f"simulation {i}")
+        assert np.array_equal(lanes[i], one), f"simulation {i}"
     assert np.all(np.isfinite(lanes))
 
 

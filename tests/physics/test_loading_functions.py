@@ -14,7 +14,8 @@ from tmav_gym import sim
 from tmav_gym.config import SimConfig
 from tmav_gym.physics import params as P
 from tmav_gym.physics import tether as T
-from tmav_gym.physics.integrate import rates, tether_state
+from tmav_gym.physics.lanes import rates
+from tmav_gym.physics.wind import wind_velocity
 
 RHO, CD, DC = 1.225, 0.98, 0.01  # air density (config default), Table 2 C_d and d_c
 
@@ -65,12 +66,32 @@ def p():
     return SimConfig().params_array()
 
 
+def element_drag(axis, node_vel, wind, p):
+    """``tether.drag_on_element`` of every element, from node velocities (n, 3) and a uniform wind (3,)."""
+    ne = axis.shape[0]
+    k = T.tether_constants(ne + 1, p).drag_k
+    out = np.empty((ne, 3))
+    for e in range(ne):
+        u = np.asarray(wind, float) - 0.5 * (node_vel[e] + node_vel[e + 1])
+        out[e] = T.drag_on_element(u[0], u[1], u[2], axis[e, 0], axis[e, 1], axis[e, 2], k)
+    return out
+
+
+def tether_state(state, t, p, wind, gusts, n):
+    """Every per-node and per-element array of the tether at a state: (nodes, velocities, axis,
+    length, elongation rate, axial force, drag)."""
+    nodes, vel = T.tether_arrays(state, n)
+    axis, length, rate = T.element_geometry(nodes, vel)
+    return nodes, vel, axis, length, rate, T.tether_tension(length, rate, p), element_drag(
+        axis, vel, wind_velocity(t, wind, gusts), p)
+
+
 def one_element_drag(p, axis, v_a, v_b, wind):
     """Drag (3,) on a single element from node velocities and the wind; l_u = L for one element."""
     axis = np.asarray(axis, float)
     axis = axis / np.linalg.norm(axis) if np.linalg.norm(axis) > 0 else axis
     vel = np.array([v_a, v_b], dtype=float)
-    return T.element_drag(axis[None, :], vel, np.asarray(wind, float), p)[0]
+    return element_drag(axis[None, :], vel, np.asarray(wind, float), p)[0]
 
 
 def k_drag(p):
@@ -146,7 +167,7 @@ def test_zero_length_element_gives_no_nan(p):
     axis, length, rate = T.element_geometry(nodes, vel)
     assert np.all(np.isfinite(axis)) and np.all(np.isfinite(length)) and np.all(np.isfinite(rate))
     assert length[0] == 0.0
-    d = T.element_drag(axis, vel, np.array([4.0, 0.0, 0.0]), p)
+    d = element_drag(axis, vel, np.array([4.0, 0.0, 0.0]), p)
     assert np.all(np.isfinite(d))
     assert d[0, 0] > 0.0
     tension = T.tether_tension(length, rate, p)
@@ -170,8 +191,8 @@ def test_zero_length_elements_in_a_full_state_give_no_nan():
     out = tether_state(y, 0.0, p, wind, gusts, n)
     for arr in out:
         assert np.all(np.isfinite(arr))
-    y1 = sim.physics_step(y, np.array([0.0, 0.0, 21.0]), 0.0, 0.002, p, wind, gusts, n, sim.INTEGRATOR_FIXED,
-                          _last_arg(cfg))
+    y1 = sim.advance(y, np.array([0.0, 0.0, 21.0]), 0.0, 0.002, 1, p, cfg.controller_array(), wind, gusts, n,
+                     sim.INTEGRATOR_FIXED, _last_arg(cfg))
     assert np.all(np.isfinite(y1))
 
 

@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation
 from tmav_gym.config import SimConfig
 from tmav_gym.physics import params as P
 from tmav_gym.physics import vehicle as V
-from tmav_gym.physics.integrate import rates, step_fixed
+from tmav_gym.physics.lanes import rates, step_held
 
 INERTIA = np.array([0.0628, 0.0762, 0.1014])  # Table 1
 
@@ -87,7 +87,7 @@ def test_body_rate_integrates_to_the_right_rotation(p):
     y[P.S_OMEGA:P.S_OMEGA + 3] = w
     h = 1e-3
     for k in range(500):
-        y = step_fixed(y, np.zeros(4), k * h, h, pf, np.zeros(P.N_WIND), np.zeros((0, 3)), n)
+        y = step_held(y, np.zeros(4), k * h, h, 1, pf, np.zeros(P.N_WIND), np.zeros((0, 3)), n)
     expected = (r0 * Rotation.from_rotvec(w * 0.5)).as_matrix()
     np.testing.assert_allclose(V.rotation_matrix(y[P.S_QUAT:P.S_QUAT + 4]), expected, atol=1e-6)
 
@@ -140,7 +140,7 @@ def test_simulator_step_conserves_world_angular_momentum():
     w_first = y[P.S_OMEGA + 1]
     seen_flip = False
     for k in range(steps):
-        y = step_fixed(y, np.zeros(4), k * h, h, p, np.zeros(P.N_WIND), np.zeros((0, 3)), n)
+        y = step_held(y, np.zeros(4), k * h, h, 1, p, np.zeros(P.N_WIND), np.zeros((0, 3)), n)
         seen_flip |= y[P.S_OMEGA + 1] * w_first < 0
     assert seen_flip  # 4 s of tumbling about the intermediate axis
     np.testing.assert_allclose(momentum(y), L0, atol=1e-5 * np.linalg.norm(L0))

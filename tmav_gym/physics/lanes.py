@@ -1,45 +1,58 @@
-"""The ROS2 step of ``integrate.py`` for a block of simulations at once, stored as lanes.
+"""The ROS2 step: one implementation for one simulation and for blocks of simulations stored as lanes.
 
-A block holds W simulations side by side: the state ``Y`` is (m, W), ``Y[j, l]`` is entry j of the
-state vector of simulation l (the layout of ``params``). Every loop of the step runs over the lanes
-innermost and calls the same per-element and per-block arithmetic as the one-state kernels (the
-inline helpers of ``tether``, ``vehicle``, ``wind`` and ``integrate``). Consecutive lanes are
-independent, so the core overlaps their chains of divisions and square roots (a one-state step is
-one such chain, which leaves most of the core idle); LLVM vectorises only a few of these loops
-(docs/speed.md). Lanes never interact: simulation l of a block gets the same
-result whatever the other lanes hold.
+Why not the paper's RK4 at 2 ms: at Table 2's values the axial spring-dampers are stiff (fastest
+eigenvalue about -8e4 1/s with 9 nodes), so explicit RK4 needs steps below about 3e-5 s.
+
+The scheme is ROS2 (Verwer, Spee, Blom & Hundsdorfer 1999, SIAM J. Sci. Comput. 20(4)), a
+two-stage, second-order, L-stable Rosenbrock method, made linearly implicit only in the stiff
+axial forces (eqs 8-10) through their exact Jacobian; drag, gravity, thrust and the attitude
+dynamics enter explicitly (for them the method is Heun's rule). For y' = F(y), gamma = 1 + 1/sqrt(2):
+
+    (I - gamma h J) k1 = F(y0)
+    (I - gamma h J) k2 = F(y0 + h k1) - 2 k1
+    y1 = y0 + 3/2 h k1 + 1/2 h k2
+
+For positions x and velocities v with J = [[0, I], [M^-1 Kx, M^-1 Kv]], each solve reduces to the
+block-tridiagonal system (M - gamma h Kv - gamma^2 h^2 Kx) kv = M rv + gamma h Kx rx, kx = rx + gamma h kv,
+over the interior nodes and the vehicle (3x3 blocks, block Thomas algorithm, O(nodes)).
+
+The Jacobian covers every element that is stretched now, at an explicit prediction of the step, or
+at the intermediate stage (re-factorised if that set grows): an element that snaps taut during a
+step must be implicit in it, otherwise the step is unstable. A block repeats the stage solve only in
+the lanes that grew their set (the mask ``todo``), as each lane would alone.
+
+Lanes: a block holds W simulations side by side; the state ``Y`` is (m, W), ``Y[j, l]`` is entry j
+of the state vector of simulation l (the layout of ``params``). Every loop runs over the lanes
+innermost and calls the per-element and per-block arithmetic of the inline helpers of ``tether``,
+``vehicle`` and ``wind``. Consecutive lanes are independent, so the core overlaps their chains of
+divisions and square roots (one simulation alone is one such chain, which leaves most of the core
+idle); LLVM vectorises only a few of these loops (docs/speed.md). Lanes never interact: simulation l
+of a block gets the same result whatever the other lanes hold. One simulation is a block of one lane
+(``rates``, ``step_held``, and ``sim.advance``, ``sim.run_baseline``, the single env).
 
 The block factorisation and the stage solves of a full block (``BLOCK_LANES``) and of a block of
-one lane are also compiled with the lane count fixed (``_factorise_fixed``, ``_solve_fixed``): LLVM
-then vectorises them over the lanes. A block of one lane (the single env) runs the whole step with
-its lane count fixed at one. These are the same expressions in the same order, so every width
-gives the same bits (a test checks it).
+one lane are compiled with the lane count fixed (``_factorise_fixed``, ``_solve_fixed``): LLVM
+then vectorises them over the lanes. A block of one lane runs the whole step with its lane count
+fixed at one. These are the same expressions in the same order, so every width gives the same bits
+(a test checks it).
 
-The method, the active set of implicit elements and its re-factorisation are exactly those of
-``integrate._ros2_into`` (see its module docstring); a block repeats the stage solve only in the lanes
-that grew their set (the mask ``todo``), as each lane would alone.
+The kernels are compiled with ``error_model="numpy"``: a division by zero gives inf or nan (which
+the envs flag as a non-finite state) instead of raising. Without the raise paths numba can prune
+the reference counts (atomic adds) of their array arguments.
 """
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
-from .integrate import GAMMA, _block_pos, _block_vel, _inv9, _mm9
 from .params import (
     FASTMATH,
-    P_DAMPING,
-    P_EA,
     P_GRAVITY,
     P_GROUND_ON,
-    P_LINEAR_DENSITY,
     P_MASS,
-    P_RHO,
-    P_TENSION_ONLY,
-    P_TETHER_CD,
-    P_TETHER_DIAM,
-    P_TETHER_LENGTH,
     P_TETHER_ON,
     S_NODES,
     S_OMEGA,
@@ -47,9 +60,11 @@ from .params import (
     S_QUAT,
     S_VEL,
 )
-from .tether import element_axial, element_end_forces, element_jacobian9, node_mass
+from .tether import element_axial, element_end_forces, element_jacobian9, tether_constants
 from .vehicle import _angular_acceleration3, _frame_drag3, _quaternion_rate4
 from .wind import _wind_velocity3
+
+GAMMA = 1.0 + 1.0 / math.sqrt(2.0)  # ROS2's gamma (L-stable choice)
 
 # The lanes of a full block of a batch (``sim.n_blocks``). The factorisation and the solves are also
 # compiled for this width and for one lane (the single env) as compile-time constants: numba types a
@@ -75,6 +90,55 @@ def _n_lanes_compiled(width):
     return lambda width: width
 
 
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _block_pos(b, nf):
+    """Index in the state vector of translational block b's position (interior nodes, then the vehicle)."""
+    return S_NODES + 3 * b if b < nf else S_POS
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _block_vel(b, nf):
+    """Index in the state vector of translational block b's velocity."""
+    return S_NODES + 3 * nf + 3 * b if b < nf else S_VEL
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _inv9(a00, a01, a02, a10, a11, a12, a20, a21, a22):
+    """Inverse of the 3x3 matrix a (row-major scalars) by cofactors, as a row-major 9-tuple."""
+    c00 = a11 * a22 - a12 * a21
+    c01 = a12 * a20 - a10 * a22
+    c02 = a10 * a21 - a11 * a20
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    inv_det = 1.0 / det
+    return (
+        c00 * inv_det,
+        (a02 * a21 - a01 * a22) * inv_det,
+        (a01 * a12 - a02 * a11) * inv_det,
+        c01 * inv_det,
+        (a00 * a22 - a02 * a20) * inv_det,
+        (a02 * a10 - a00 * a12) * inv_det,
+        c02 * inv_det,
+        (a01 * a20 - a00 * a21) * inv_det,
+        (a00 * a11 - a01 * a10) * inv_det,
+    )
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _mm9(a, b):
+    """a b for 3x3 blocks held as row-major 9-tuples."""
+    return (
+        a[0] * b[0] + a[1] * b[3] + a[2] * b[6],
+        a[0] * b[1] + a[1] * b[4] + a[2] * b[7],
+        a[0] * b[2] + a[1] * b[5] + a[2] * b[8],
+        a[3] * b[0] + a[4] * b[3] + a[5] * b[6],
+        a[3] * b[1] + a[4] * b[4] + a[5] * b[7],
+        a[3] * b[2] + a[4] * b[5] + a[5] * b[8],
+        a[6] * b[0] + a[7] * b[3] + a[8] * b[6],
+        a[6] * b[1] + a[7] * b[4] + a[8] * b[7],
+        a[6] * b[2] + a[7] * b[5] + a[8] * b[8],
+    )
+
+
 # rows of a block of the factor stack (ne + 1, N_FACTOR_ROWS, W)
 F_OFF = 0  # 9, the block's off-diagonal -gh Kv - gh^2 Kx of its element, negated
 F_MULT = 9  # 9, the elimination multiplier
@@ -89,6 +153,16 @@ _T_FORCE = 3  # 3, thrust + frame drag + weight on the vehicle (N)
 N_TMP = 6
 
 
+# The scratch arrays of one block step, by name (a namedtuple: numba reads a field as a constant
+# offset, as it did a tuple's index).
+LaneWorkspace = namedtuple("LaneWorkspace", (
+    "f0", "y1", "k1", "k2",  # (m, W): F(y0), the stage state, the two stages
+    "axis", "length", "rate", "tension", "geo_tension", "active",  # per element (see lane_workspace)
+    "kx", "kv", "factors",  # Jacobian blocks and their block Thomas factors
+    "tmp", "wrench", "end_force", "todo", "node_pos", "node_vel", "air", "sb", "t_sub",
+))
+
+
 @njit(cache=True, fastmath=FASTMATH)
 def lane_workspace(n, m, w):
     """Scratch arrays of one block step: n nodes, state length m, w lanes.
@@ -96,7 +170,7 @@ def lane_workspace(n, m, w):
     The per-element stacks have one extra element, always zero, after the last: the loops then
     read "element e + 1" and "block b - 1" without a branch on the load."""
     ne = max(n - 1, 1)
-    return (
+    return LaneWorkspace(
         np.empty((m, w)),  # f0
         np.empty((m, w)),  # y1
         np.empty((m, w)),  # k1
@@ -105,30 +179,35 @@ def lane_workspace(n, m, w):
         np.empty((ne, w)),  # length
         np.empty((ne, w)),  # rate
         np.empty((ne, w)),  # tension
-        np.empty((ne, w)),  # geo_tension
-        np.empty((ne, w), dtype=np.bool_),  # active
+        np.empty((ne, w)),  # geo_tension: the tension in the geometric stiffness, never negative
+        np.empty((ne, w), dtype=np.bool_),  # active: the elements in the implicit set
         np.zeros((ne + 1, 9, w)),  # kx
         np.zeros((ne + 1, 9, w)),  # kv
         np.zeros((ne + 1, N_FACTOR_ROWS, w)),  # factors: off-diagonal, multiplier and pivot inverse per block
         np.empty((N_TMP, w)),  # tmp
-        np.empty((4, w)),  # wrench
+        np.empty((4, w)),  # wrench: the held (f, tau_1..3) per lane
         np.zeros((6, ne + 1, w)),  # element end forces: on its near node (3), on its far node (3)
         np.empty(w, dtype=np.bool_),  # todo: the lanes a stage solve is (re)done for
         np.zeros((3, n, w)),  # node positions: the anchor (zero), interior nodes, the vehicle
         np.zeros((3, n, w)),  # node velocities, the same
         np.empty((3, ne, w)),  # air velocity at each element
         np.empty((6 * ne + 12, w)),  # the solve buffer of ``_solve_fixed``
+        np.empty(w),  # t_sub: each lane's time at a sub-step (``ros2_substeps``)
     )
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width):
-    """``integrate.rates_into`` for every lane: F(Y) into DY under the held wrenches (4, W), lane l at
-    time T[l] + dt in the wind ``winds[lo + l]``, ``gusts[lo + l]``; scratch and the per-element
-    results (axis, length, rate, tension) in the workspace ``ws`` (``lane_workspace``); ``width``: the
-    lane count, an int or a tuple of that length (``n_lanes``)."""
-    axis, length, rate, tension, tmp, end_force, node_pos, node_vel, air_e = (ws[4], ws[5], ws[6], ws[7], ws[13],
-                                                                             ws[15], ws[17], ws[18], ws[19])
+    """F(Y) into DY for every lane: the time derivative of each state under its held wrench (4, W)
+    [f, tau_1..3], lane l at time T[l] + dt in the wind ``winds[lo + l]``, ``gusts[lo + l]``.
+
+    Eq 6 for the vehicle: m r_ddot = f v + m g + D + F_t (F_t by eq 17); eqs 1-5 for its attitude;
+    eq 16 for the interior nodes, with eqs 8-13 per element. ``n`` is the node count (2 in free
+    flight, where the tether is ignored). Scratch and the per-element results (axis, length,
+    elongation rate, axial force, which the implicit step reuses for its Jacobian) in the workspace
+    ``ws`` (``lane_workspace``); ``width``: the lane count, an int or a tuple of that length (``n_lanes``)."""
+    axis, length, rate, tension, tmp = ws.axis, ws.length, ws.rate, ws.tension, ws.tmp
+    end_force, node_pos, node_vel, air_e = ws.end_force, ws.node_pos, ws.node_vel, ws.air
     nl = n_lanes(width)
     m_v = p[P_MASS]
     g = p[P_GRAVITY]
@@ -158,11 +237,8 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width):
                 DY[j, l] = 0.0
     else:
         ne = n - 1
-        l_u = p[P_TETHER_LENGTH] / ne
-        ea, d = p[P_EA], p[P_DAMPING]
-        tension_only = p[P_TENSION_ONLY] != 0.0
-        kd = 0.5 * p[P_RHO] * p[P_TETHER_CD] * p[P_TETHER_DIAM] * l_u
-        half_weight = 0.5 * p[P_LINEAR_DENSITY] * l_u * g
+        tc = tether_constants(n, p)
+        l_u, ea, d, tension_only, kd, half_weight = tc.l_u, tc.ea, tc.damping, tc.tension_only, tc.drag_k, tc.half_weight
         # per element e and lane l, the flat index i = e W + l (its far node: i + W): each loop below
         # then runs over all elements at once, and LLVM vectorises the drag's (one loop per element
         # would rerun the vectorised loop's run-time checks for only W lanes)
@@ -202,7 +278,7 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width):
             for k in range(3):
                 for l in range(nl):
                     DY[jb + k, l] = end_force[3 + k, b, l] + end_force[k, b + 1, l]
-        mi = node_mass(n, p)
+        mi = tc.node_mass
         Yf = Y.reshape(Y.shape[0] * nl)
         DYf = DY.reshape(Y.shape[0] * nl)
         for i in range(3 * nf * nl):  # rows S_NODES.. and iv.. as one run each
@@ -222,13 +298,15 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width):
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _mark_stretched_lanes(Y, D, h, ahead, n, p, active, todo, width):
-    """``integrate._mark_stretched`` for the lanes l with ``todo[l]``; then ``todo[l]`` says whether
-    lane l newly set any element. Returns how many lanes did."""
+    """For the lanes l with ``todo[l]``: set ``active[e, l]`` for every element stretched (its axial
+    law active) at Y and, with ``ahead``, at the explicit prediction Y + h D (positions only); then
+    ``todo[l]`` says whether lane l newly set any element. Returns how many lanes did."""
     ne = n - 1
     nf = n - 2
     nl = n_lanes(width)
-    tension_only = p[P_TENSION_ONLY] != 0.0
-    l_u2 = (p[P_TETHER_LENGTH] / ne) ** 2
+    tc = tether_constants(n, p)
+    tension_only = tc.tension_only
+    l_u2 = tc.l_u ** 2
     grew = np.zeros(nl, dtype=np.bool_)
     for e in range(ne):
         ib = _block_pos(e, nf)
@@ -258,12 +336,13 @@ def _mark_stretched_lanes(Y, D, h, ahead, n, p, active, todo, width):
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, todo, width):
-    """``integrate._axial_jacobian_state`` for the lanes in ``todo``, into (ne + 1, 9, W) blocks kx, kv."""
+    """The exact Jacobian blocks of the axial forces (eqs 8-10, ``tether.element_jacobian9``) of every
+    element, for the lanes in ``todo``, into (ne + 1, 9, W) blocks kx, kv; node velocities read from Y."""
     ne = n - 1
     nf = n - 2
     nl = n_lanes(width)
-    l_u = p[P_TETHER_LENGTH] / ne
-    ea, d = p[P_EA], p[P_DAMPING]
+    tc = tether_constants(n, p)
+    l_u, ea, d = tc.l_u, tc.ea, tc.damping
     for e in range(ne):
         jb = _block_vel(e, nf)
         near = e >= 1
@@ -324,7 +403,7 @@ def _store9_flat(a, row, l, v, width):
 def _pivot_block(blk, nxt, mb, piv_above, first):
     """Block Thomas elimination of one block: element b's stiffness ``blk`` and element b + 1's
     ``nxt`` (blocks -gh Kv - gh^2 Kx), the node mass mb and the pivot inverse of the block above.
-    Returns (off-diagonal, multiplier, pivot inverse), as in ``integrate._factorise_into``."""
+    Returns (off-diagonal, multiplier, pivot inverse)."""
     d = (mb + blk[0] + nxt[0], blk[1] + nxt[1], blk[2] + nxt[2],
          blk[3] + nxt[3], mb + blk[4] + nxt[4], blk[5] + nxt[5],
          blk[6] + nxt[6], blk[7] + nxt[7], mb + blk[8] + nxt[8])
@@ -342,7 +421,7 @@ def _pivot_block(blk, nxt, mb, piv_above, first):
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
 def _stiffness9(x, v, gh, gh2):
-    """An element's block -gh Kv - gh^2 Kx from its 9-tuples Kx, Kv, as in ``integrate._stiffness_block``."""
+    """An element's block -gh Kv - gh^2 Kx of S = M - gh Kv - gh^2 Kx, from its 9-tuples Kx, Kv."""
     return (-gh * v[0] - gh2 * x[0], -gh * v[1] - gh2 * x[1], -gh * v[2] - gh2 * x[2],
             -gh * v[3] - gh2 * x[3], -gh * v[4] - gh2 * x[4], -gh * v[5] - gh2 * x[5],
             -gh * v[6] - gh2 * x[6], -gh * v[7] - gh2 * x[7], -gh * v[8] - gh2 * x[8])
@@ -350,8 +429,10 @@ def _stiffness9(x, v, gh, gh2):
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo):
-    """``integrate._factorise_into`` for the lanes in ``todo`` (block Thomas, blocks b = 0..nb-1, the
-    last the vehicle of mass m_vehicle, the others of mass m_node), into the stack ``factors``."""
+    """Block Thomas forward factorisation of S = M - gh Kv - gh^2 Kx for the lanes in ``todo``, into the
+    stack ``factors`` (inverted pivots, multipliers, off-diagonals). Block b is node b + 1 (b = 0..nb-1,
+    the last the vehicle of mass m_vehicle, the others of mass m_node); element e joins blocks e - 1
+    and e (e = 0 joins the fixed anchor to block 0)."""
     nl = kx.shape[2]
     gh2 = gh * gh
     for b in range(nb):
@@ -391,24 +472,35 @@ def _factorise_fixed(kx, kv, m_node, m_vehicle, gh, nb, factors, width):
         _factor_row_fixed(kx, kv, factors, b, m_vehicle if b == nb - 1 else m_node, gh, gh2, False, width)
 
 
-@njit(cache=True, fastmath=FASTMATH, inline="always")
-def _factorise_all(kx, kv, m_node, m_vehicle, gh, nb, factors, todo):
-    """``_factorise_lanes`` for every lane (``todo`` must be all True): at a fixed width where the
-    block has one (the same arithmetic, so the same bits)."""
-    nl = kx.shape[2]
-    if nl == BLOCK_LANES:
-        _factorise_fixed(kx.reshape(kx.size), kv.reshape(kv.size), m_node, m_vehicle, gh, nb,
-                         factors.reshape(factors.size), _WIDTH_BLOCK)
-    elif nl == 1:
-        _factorise_fixed(kx.reshape(kx.size), kv.reshape(kv.size), m_node, m_vehicle, gh, nb,
-                         factors.reshape(factors.size), _WIDTH_ONE)
-    else:
-        _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo)
+def _factorise_all(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, width):
+    """``_factorise_lanes`` for every lane (``todo`` must be all True), at a fixed width where the block
+    has one: ``len(width)`` for a tuple width, ``BLOCK_LANES`` for a full block (the same arithmetic,
+    so the same bits). Compiled code only (``_factorise_all_compiled``)."""
+    raise NotImplementedError
+
+
+@overload(_factorise_all, inline="always")
+def _factorise_all_compiled(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, width):
+    # chosen on the type of ``width``: each compilation holds only the kernels it can run
+    if isinstance(width, types.BaseTuple):
+        def fixed(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, width):
+            _factorise_fixed(kx.reshape(kx.size), kv.reshape(kv.size), m_node, m_vehicle, gh, nb,
+                             factors.reshape(factors.size), width)
+        return fixed
+
+    def run_time(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, width):
+        if width == BLOCK_LANES:
+            _factorise_fixed(kx.reshape(kx.size), kv.reshape(kv.size), m_node, m_vehicle, gh, nb,
+                             factors.reshape(factors.size), _WIDTH_BLOCK)
+        else:
+            _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo)
+    return run_time
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
 def _kx_coupling_lane(kx, e, gh, R, nf, l):
-    """``integrate._kx_coupling`` for lane l: gh Kx_e (rx_e - rx_{e-1}) (e may be the zero element)."""
+    """gh Kx_e (rx_e - rx_{e-1}) for element e of lane l (the anchor's rx is zero; e may be the zero
+    element), R a state-layout derivative."""
     ip = _block_pos(e, nf)
     near = e >= 1
     iq = _block_pos(e - 1, nf) if near else ip
@@ -448,8 +540,9 @@ def _backward_rows(k, x, off, piv):
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _solve_lanes(kx, factors, m_node, m_vehicle, gh, R, K, n, todo):
-    """``integrate._solve_stage_flat`` for the lanes in ``todo``: translational blocks of R in, of K
-    out (K may be R)."""
+    """Solve (I - gh J) K = R for the lanes in ``todo``: the right-hand side M rv + gh Kx rx forward
+    eliminated, back substitution, then kpos = rx + gh kvel; translational blocks of R in, of K out
+    (K may be R; K's other rows are left alone)."""
     nl = R.shape[1]
     nb = n - 1
     nf = n - 2
@@ -578,25 +671,34 @@ def _solve_fixed(kx, factors, m_node, m_vehicle, gh, K, sb, n, width):
                 K[S_NODES + 3 * nf + 3 * b + k, l] = sb[_at(_sb_pos(b + 1) + 3 + k, l, width)]
 
 
-@njit(cache=True, fastmath=FASTMATH, inline="always")
-def _solve_all(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo):
-    """``_solve_lanes`` for every lane, K in place (``todo`` must be all True): at a fixed width where
-    the block has one (the same arithmetic, so the same bits)."""
-    nl = K.shape[1]
-    if nl == BLOCK_LANES:
-        _solve_fixed(kx.reshape(kx.size), factors.reshape(factors.size), m_node, m_vehicle, gh, K,
-                     sb.reshape(sb.size), n, _WIDTH_BLOCK)
-    elif nl == 1:
-        _solve_fixed(kx.reshape(kx.size), factors.reshape(factors.size), m_node, m_vehicle, gh, K,
-                     sb.reshape(sb.size), n, _WIDTH_ONE)
-    else:
-        _solve_lanes(kx, factors, m_node, m_vehicle, gh, K, K, n, todo)
+def _solve_all(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo, width):
+    """``_solve_lanes`` for every lane, K in place (``todo`` must be all True), at a fixed width where the
+    block has one, as ``_factorise_all``. Compiled code only."""
+    raise NotImplementedError
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+@overload(_solve_all, inline="always")
+def _solve_all_compiled(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo, width):
+    if isinstance(width, types.BaseTuple):
+        def fixed(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo, width):
+            _solve_fixed(kx.reshape(kx.size), factors.reshape(factors.size), m_node, m_vehicle, gh, K,
+                         sb.reshape(sb.size), n, width)
+        return fixed
+
+    def run_time(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo, width):
+        if width == BLOCK_LANES:
+            _solve_fixed(kx.reshape(kx.size), factors.reshape(factors.size), m_node, m_vehicle, gh, K,
+                         sb.reshape(sb.size), n, _WIDTH_BLOCK)
+        else:
+            _solve_lanes(kx, factors, m_node, m_vehicle, gh, K, K, n, todo)
+    return run_time
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
-    """``integrate._ros2_into`` for every lane, in place: lane l steps from time T[l] by h. A block of
-    one lane (the single env) runs every loop at the fixed width one."""
+    """One ROS2 step of every lane, in place (not yet projected): lane l steps from time T[l] by h
+    under its held wrench. A block of one lane (the single env) runs every loop at the fixed width
+    one. Inlined into its callers: one call level less to compile."""
     if Y.shape[1] == 1:
         _ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, _WIDTH_ONE)
     else:
@@ -606,12 +708,13 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, width):
     """``ros2_lanes`` with the lane count ``width`` (``n_lanes``)."""
-    f0, y1, k1, k2, axis, length, rate, tension, geo_tension, active, kx, kv, factors = ws[:13]
-    todo, sb = ws[16], ws[20]
+    f0, y1, k1, k2, active, kx, kv, factors = ws.f0, ws.y1, ws.k1, ws.k2, ws.active, ws.kx, ws.kv, ws.factors
+    axis, length, rate, tension, geo_tension = ws.axis, ws.length, ws.rate, ws.tension, ws.geo_tension
+    todo, sb = ws.todo, ws.sb
     m = Y.shape[0]
     nl = n_lanes(width)
     rates_lanes(Y, wrench, T, 0.0, p, winds, gusts, lo, n, f0, ws, width)
-    if p[P_TETHER_ON] == 0.0:  # nothing stiff: Heun's rule
+    if p[P_TETHER_ON] == 0.0:  # nothing stiff: ROS2 with J = 0 is Heun's rule
         for j in range(m):
             for l in range(nl):
                 y1[j, l] = Y[j, l] + h * f0[j, l]
@@ -621,9 +724,10 @@ def _ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, width):
                 Y[j, l] = Y[j, l] + 0.5 * h * (f0[j, l] + k2[j, l])
         return
     ne = n - 1
-    m_node = node_mass(n, p)
+    m_node = tether_constants(n, p).node_mass
     m_vehicle = p[P_MASS]
     gh = GAMMA * h
+    # elements made implicit while slack get no negative tension in the geometric stiffness term
     for e in range(ne):
         for l in range(nl):
             active[e, l] = False
@@ -634,7 +738,7 @@ def _ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, width):
     for l in range(nl):
         todo[l] = True
     _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, width)
-    _factorise_all(kx, kv, m_node, m_vehicle, gh, ne, factors, todo)
+    _factorise_all(kx, kv, m_node, m_vehicle, gh, ne, factors, todo, width)
     # whole-state updates as one loop over m W entries (one loop per state row costs a loop set-up
     # per row, which is most of the time of a block of one lane)
     size = m * nl
@@ -644,7 +748,7 @@ def _ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, width):
     # the stage solve again in the lanes whose implicit set grew at the stage (three solves at most)
     for it in range(3):
         if it == 0:  # every lane: k1 (a copy of f0) in place
-            _solve_all(kx, factors, m_node, m_vehicle, gh, k1, sb, n, todo)
+            _solve_all(kx, factors, m_node, m_vehicle, gh, k1, sb, n, todo, width)
         else:
             _solve_lanes(kx, factors, m_node, m_vehicle, gh, f0, k1, n, todo)
         for i in range(size):  # the lanes not in todo get their y1 again: their k1 did not change
@@ -658,14 +762,17 @@ def _ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, width):
     rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, ws, width)
     for i in range(size):
         k2f[i] -= 2.0 * k1f[i]
-    _solve_all(kx, factors, m_node, m_vehicle, gh, k2, sb, n, todo)
+    _solve_all(kx, factors, m_node, m_vehicle, gh, k2, sb, n, todo, width)
     for i in range(size):
         Yf[i] = Yf[i] + h * (1.5 * k1f[i] + 0.5 * k2f[i])
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def project_lanes(Y, n, p):
-    """``integrate.project`` for every lane: unit quaternions and (with the ground on) nothing below z = 0."""
+    """After a step, for every lane: unit quaternions and (with the ground on) nothing below z = 0.
+
+    Ground contact is a frictionless, perfectly inelastic floor: a node or the vehicle that crossed
+    z = 0 is put back on it and loses its downward velocity."""
     nl = Y.shape[1]
     for l in range(nl):
         qn = math.sqrt(Y[S_QUAT, l] ** 2 + Y[S_QUAT + 1, l] ** 2 + Y[S_QUAT + 2, l] ** 2 + Y[S_QUAT + 3, l] ** 2)
@@ -680,3 +787,51 @@ def project_lanes(Y, n, p):
                 if Y[iz, l] < 0.0:
                     Y[iz, l] = 0.0
                     Y[ivz, l] = max(Y[ivz, l], 0.0)
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def ros2_substeps(Y, wrench, T, h, substeps, p, winds, gusts, lo, n, ws):
+    """Advance every lane by h with ``substeps`` equal ROS2 steps, each followed by ``project_lanes``.
+
+    One step per physics step is the fast default; the accurate mode takes several. Why: a stretched
+    chain relaxes its strain through the dampers with rates up to about 4 EA / (l_u d) ~ 800 1/s (9
+    nodes), which a 2 ms ROS2 step keeps stable but not accurate (h lambda ~ 1.6); slack/taut snaps
+    excite those modes. The default 64 sub-steps (31 us) meet the bars of the Radau comparison
+    (``benchmarks/accuracy.py``) in all three cases; 16 were enough for the taut and slack cases but
+    not for the paper's hover started from a vertical tether (8.8 % force error). Locating the switches
+    inside a 2 ms step does not help: the kinks are not where the error comes from."""
+    hs = h / substeps
+    t_sub = ws.t_sub
+    for j in range(substeps):
+        for l in range(Y.shape[1]):
+            t_sub[l] = T[l] + j * hs
+        ros2_lanes(Y, wrench, t_sub, hs, p, winds, gusts, lo, n, ws)
+        project_lanes(Y, n, p)
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _one_lane(state, wrench, t, wind, gusts):
+    """One simulation's arrays as a block of one lane: Y (m, 1), wrench (4, 1), T (1,), winds (1, k),
+    gusts (1, k, 3); copies, so any memory layout in gives the layouts the block kernels are compiled for."""
+    return (state.copy().reshape(state.shape[0], 1), wrench.copy().reshape(4, 1), np.full(1, t),
+            wind.copy().reshape(1, wind.shape[0]), gusts.copy().reshape(1, gusts.shape[0], 3))
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def rates(state, wrench, t, p, wind, gusts, n):
+    """F(state) of one simulation under a held wrench [f, tau_1..3] (``rates_lanes`` for a block of one
+    lane): the right-hand side the Radau reference integrates (``tmav_gym.reference.radau``)."""
+    Y, W, T, winds, gusts1 = _one_lane(state, wrench, t, wind, gusts)
+    ws = lane_workspace(n, state.shape[0], 1)
+    dy = np.empty_like(Y)
+    rates_lanes(Y, W, T, 0.0, p, winds, gusts1, 0, n, dy, ws, _WIDTH_ONE)
+    return dy.reshape(state.shape[0])
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def step_held(state, wrench, t, h, substeps, p, wind, gusts, n):
+    """``ros2_substeps`` for one simulation under a wrench held over h (a block of one lane); returns
+    the new state. The env and ``sim`` hold a thrust command instead (``sim.advance``)."""
+    Y, W, T, winds, gusts1 = _one_lane(state, wrench, t, wind, gusts)
+    ros2_substeps(Y, W, T, h, substeps, p, winds, gusts1, 0, n, lane_workspace(n, state.shape[0], 1))
+    return Y.reshape(state.shape[0])

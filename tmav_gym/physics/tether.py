@@ -14,6 +14,7 @@ briefly be negative, as in the Kelvin-Voigt elements of MoorDyn.
 """
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit
@@ -29,10 +30,50 @@ from .params import (
     P_TETHER_CD,
     P_TETHER_DIAM,
     P_TETHER_LENGTH,
+    S_NODES,
+    S_POS,
+    S_VEL,
 )
 
 # Below this length (m) an element has no direction; it is then slack and feels normal drag only.
 MIN_LENGTH = 1e-9
+
+# The tether's derived constants for n nodes, computed here only (``tether_constants``).
+TetherConstants = namedtuple("TetherConstants", (
+    "l_u",  # m, unstretched element length L / (n - 1)
+    "ea",  # N, E A (eq 8)
+    "damping",  # kg/s, d (eq 10)
+    "tension_only",  # slack elements carry no force (see the module docstring)
+    "drag_k",  # kg/m, 1/2 rho C_d d_c l_u of eqs 11-13 per element
+    "half_weight",  # N, half an element's weight, 1/2 lambda l_u g (to each of its ends, eq 16)
+    "node_mass",  # kg, an interior node's mass lambda L / (n - 1) (eqs 14-15)
+))
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def tether_constants(n_nodes, p):
+    """The ``TetherConstants`` of a tether of ``n_nodes`` nodes and the parameter vector p."""
+    l_u = p[P_TETHER_LENGTH] / (n_nodes - 1)
+    return TetherConstants(l_u, p[P_EA], p[P_DAMPING], p[P_TENSION_ONLY] != 0.0,
+                           0.5 * p[P_RHO] * p[P_TETHER_CD] * p[P_TETHER_DIAM] * l_u,
+                           0.5 * p[P_LINEAR_DENSITY] * l_u * p[P_GRAVITY],
+                           p[P_LINEAR_DENSITY] * p[P_TETHER_LENGTH] / (n_nodes - 1))
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def tether_arrays(state, n):
+    """All n node positions and velocities of a state vector (anchor row 0 at rest at O, vehicle row n-1)."""
+    nodes = np.zeros((n, 3))
+    vel = np.zeros((n, 3))
+    nf = n - 2
+    for i in range(nf):
+        for k in range(3):
+            nodes[i + 1, k] = state[S_NODES + 3 * i + k]
+            vel[i + 1, k] = state[S_NODES + 3 * nf + 3 * i + k]
+    for k in range(3):
+        nodes[n - 1, k] = state[S_POS + k]
+        vel[n - 1, k] = state[S_VEL + k]
+    return nodes, vel
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
@@ -86,10 +127,10 @@ def axial_force(length, rate, l_u, ea, d, tension_only):
 def tether_tension(length, rate, p):
     """``axial_force`` of every element (N)."""
     ne = length.shape[0]
-    l_u = p[P_TETHER_LENGTH] / ne
+    tc = tether_constants(ne + 1, p)
     out = np.empty(ne)
     for e in range(ne):
-        out[e] = axial_force(length[e], rate[e], l_u, p[P_EA], p[P_DAMPING], p[P_TENSION_ONLY] != 0.0)
+        out[e] = axial_force(length[e], rate[e], tc.l_u, tc.ea, tc.damping, tc.tension_only)
     return out
 
 
@@ -168,57 +209,17 @@ def element_end_forces(t0, t1, t2, T, u0, u1, u2, kd, half_weight):
             -T * t0 + 0.5 * D0, -T * t1 + 0.5 * D1, -T * t2 + 0.5 * D2 - half_weight)
 
 
-@njit(cache=True, fastmath=FASTMATH)
-def element_drag(axis, node_vel, wind, p):
-    """``drag_on_element`` for every element, from node velocities (n, 3) and a uniform wind (3,)."""
-    ne = axis.shape[0]
-    k = 0.5 * p[P_RHO] * p[P_TETHER_CD] * p[P_TETHER_DIAM] * p[P_TETHER_LENGTH] / ne
-    out = np.empty((ne, 3))
-    for e in range(ne):
-        d0, d1, d2 = drag_on_element(
-            wind[0] - 0.5 * (node_vel[e, 0] + node_vel[e + 1, 0]),
-            wind[1] - 0.5 * (node_vel[e, 1] + node_vel[e + 1, 1]),
-            wind[2] - 0.5 * (node_vel[e, 2] + node_vel[e + 1, 2]),
-            axis[e, 0], axis[e, 1], axis[e, 2], k,
-        )
-        out[e, 0], out[e, 1], out[e, 2] = d0, d1, d2
-    return out
-
-
-@njit(cache=True, fastmath=FASTMATH)
-def node_forces(axis, tension, drag, p):
-    """Eq 16 for every node and eq 17 for the vehicle end: (n, 3) forces, N.
-
-    Row 0 is the force the tether puts on the anchor, rows 1..n-2 the net force on each interior
-    node, row n-1 the force F_t on the vehicle: tension of the last element plus half of its drag
-    and weight (the vehicle node's share of the element, eq 17).
-    """
-    ne = axis.shape[0]
-    n = ne + 1
-    l_u = p[P_TETHER_LENGTH] / ne
-    half_weight = 0.5 * p[P_LINEAR_DENSITY] * l_u * p[P_GRAVITY]
-    f = np.zeros((n, 3))
-    for e in range(ne):
-        for k in range(3):
-            pull = tension[e] * axis[e, k]
-            f[e, k] += pull + 0.5 * drag[e, k]
-            f[e + 1, k] += -pull + 0.5 * drag[e, k]
-        f[e, 2] -= half_weight
-        f[e + 1, 2] -= half_weight
-    return f
-
-
-@njit(cache=True, fastmath=FASTMATH)
-def node_mass(n_nodes, p):
-    """Eqs 14-15: an interior node carries half of each adjacent element, lambda l_u (kg)."""
-    return p[P_LINEAR_DENSITY] * p[P_TETHER_LENGTH] / (n_nodes - 1)
-
-
 @njit(cache=True, fastmath=FASTMATH, inline="always")
 def element_jacobian9(active, l, t0, t1, t2, w0, w1, w2, lr, tension, l_u, ea, d):
-    """Blocks (Kx, Kv) of ``axial_jacobian`` for one element as row-major 9-tuples: length l, unit
-    axis t, relative end velocity w = v_b - v_a, elongation rate lr, axial force ``tension``; zero
-    when inactive."""
+    """Exact Jacobian blocks of the axial force (eqs 8-10) of one element on its far node, as row-major
+    9-tuples (Kx, Kv): length l, unit axis t, relative end velocity w = v_b - v_a, elongation rate lr,
+    axial force ``tension``; zero when inactive (slack).
+
+    With F_b = -g t, g = EA (l - l_u)/l_u + d l_dot:
+      Kx = dF_b/dx_b = -t (EA/l_u t + d (I - t t^T) w / l)^T - g (I - t t^T)/l
+      Kv = dF_b/dv_b = -d t t^T
+    The near node's diagonal gets the same blocks and both off-diagonal positions get minus them.
+    """
     if not active or l <= MIN_LENGTH:
         z = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         return z, z
@@ -235,38 +236,4 @@ def element_jacobian9(active, l, t0, t1, t2, w0, w1, w2, lr, tension, l_u, ea, d
     kv = (-d * t0 * t0, -d * t0 * t1, -d * t0 * t2,
           -d * t1 * t0, -d * t1 * t1, -d * t1 * t2,
           -d * t2 * t0, -d * t2 * t1, -d * t2 * t2)
-    return kx, kv
-
-
-@njit(cache=True, fastmath=FASTMATH, inline="always")
-def _element_jacobian_into(e, active, l, t0, t1, t2, w0, w1, w2, lr, tension, l_u, ea, d, kx, kv):
-    """``element_jacobian9`` into kx[e], kv[e] ((ne, 3, 3) stacks)."""
-    bx, bv = element_jacobian9(active, l, t0, t1, t2, w0, w1, w2, lr, tension, l_u, ea, d)
-    for i in range(3):
-        for j in range(3):
-            kx[e, i, j] = bx[3 * i + j]
-            kv[e, i, j] = bv[3 * i + j]
-
-
-@njit(cache=True, fastmath=FASTMATH)
-def axial_jacobian(axis, length, rate, node_vel, tension, active, p):
-    """Exact Jacobian blocks of the axial force (eqs 8-10) on each element's far node.
-
-    With F_b = -g t, g = EA (l - l_u)/l_u + d l_dot, t the unit axis, v_rel = v_b - v_a:
-      Kx = dF_b/dx_b = -t (EA/l_u t + d (I - t t^T) v_rel / l)^T - g (I - t t^T)/l
-      Kv = dF_b/dv_b = -d t t^T
-    The near node's diagonal gets the same blocks and both off-diagonal positions get minus them.
-    Inactive (slack) elements get zero blocks. Returns (n-1, 3, 3) arrays Kx, Kv.
-    """
-    ne = axis.shape[0]
-    l_u = p[P_TETHER_LENGTH] / ne
-    ea, d = p[P_EA], p[P_DAMPING]
-    kx = np.empty((ne, 3, 3))
-    kv = np.empty((ne, 3, 3))
-    for e in range(ne):
-        _element_jacobian_into(
-            e, active[e], length[e], axis[e, 0], axis[e, 1], axis[e, 2],
-            node_vel[e + 1, 0] - node_vel[e, 0], node_vel[e + 1, 1] - node_vel[e, 1],
-            node_vel[e + 1, 2] - node_vel[e, 2], rate[e], tension[e], l_u, ea, d, kx, kv,
-        )
     return kx, kv
