@@ -65,16 +65,16 @@ def test_the_checker_sees_an_upward_import():
     assert _package_imports("from .tether import node_mass\n", rel) == {"physics"}
 
 
-def _top_level_imports(source: str) -> set[str]:
-    """The top-level module of every absolute import in ``source``, also those named in a string
-    to ``importlib.import_module`` (how a lazy import would hide one)."""
+def _top_level_imports(source: str, strings: bool = True) -> set[str]:
+    """The top-level module of every absolute import in ``source`` and, with ``strings``, of every
+    dotted ``agents.``/``benchmarks.`` name in a string (how an ``importlib`` import would hide one)."""
     out = set()
     for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.ImportFrom) and not node.level and node.module:
             out.add(node.module.split(".")[0])
         elif isinstance(node, ast.Import):
             out.update(alias.name.split(".")[0] for alias in node.names)
-        elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+        elif strings and isinstance(node, ast.Constant) and isinstance(node.value, str):
             head = node.value.split(".")[0]
             if head in ("agents", "benchmarks") and "." in node.value and " " not in node.value:
                 out.add(head)
@@ -92,8 +92,8 @@ def test_agents_and_tests_import_no_benchmarks():
         if path.name == "cli.py":  # the tmav command runs everything, ``tmav bench`` included
             continue
         assert "benchmarks" not in _top_level_imports(path.read_text()), path.relative_to(ROOT)
-    for path in sorted((ROOT / "tests").rglob("*.py")):
-        assert "benchmarks" not in _top_level_imports(path.read_text()), path.relative_to(ROOT)
+    for path in sorted((ROOT / "tests").rglob("*.py")):  # a test may run a benchmark as a program
+        assert "benchmarks" not in _top_level_imports(path.read_text(), strings=False), path.relative_to(ROOT)
 
 
 def test_the_import_checker_sees_lazy_and_dotted_imports():
