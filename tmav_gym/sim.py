@@ -272,12 +272,17 @@ def _advance_lanes(Y, CMD, T, lo, h, n_substeps, p, winds, gusts, n, integrator,
         ros2_substeps(Y, ws.wrench, t_step, h, substeps, p, winds, gusts, lo, n, ws)
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def advance_block(states, thrust_cmds, times, lo, hi, h, n_substeps, p, c, winds, gusts, n, integrator,
                   accurate_substeps, out):
     """``advance`` for simulations lo..hi-1 of a batch as one block of lanes: rows of ``states`` (N, m),
-    ``thrust_cmds`` (N, 3), ``times`` (N,), ``winds``, ``gusts`` in; the new states into rows of ``out``."""
-    w = hi - lo
+    ``thrust_cmds`` (N, 3), ``times`` (N,), ``winds``, ``gusts`` in; the new states into rows of ``out``.
+    Inlined into its callers: LLVM re-optimises everything a compiled function calls at every level of
+    the call chain, so a level less is compile time saved."""
+    # a caller passing constants (the single env's block 0..1) makes lo and hi literal types here; the
+    # kernels below get plain ints, so that one compilation of them serves every caller
+    lo = np.int64(lo)
+    w = np.int64(hi) - lo
     m = states.shape[1]
     Y = np.empty((m, w))
     CMD = np.empty((3, w))

@@ -297,9 +297,9 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _mark_stretched_lanes(Y, D, h, ahead, n, p, active, todo, width):
+def _mark_stretched_lanes(Y, D, h, n, p, active, todo, width):
     """For the lanes l with ``todo[l]``: set ``active[e, l]`` for every element stretched (its axial
-    law active) at Y and, with ``ahead``, at the explicit prediction Y + h D (positions only); then
+    law active) at Y or at the explicit prediction Y + h D (positions only; h = 0: at Y alone); then
     ``todo[l]`` says whether lane l newly set any element. Returns how many lanes did."""
     ne = n - 1
     nf = n - 2
@@ -324,7 +324,7 @@ def _mark_stretched_lanes(Y, D, h, ahead, n, p, active, todo, width):
             px1, py1, pz1 = x1 + h * D[ib, l], y1 + h * D[ib + 1, l], z1 + h * D[ib + 2, l]
             stretched_ahead = (px1 - px0) ** 2 + (py1 - py0) ** 2 + (pz1 - pz0) ** 2 > l_u2
             was = active[e, l]
-            newly = (stretched | (ahead & stretched_ahead) | (not tension_only)) & (not was)
+            newly = (stretched | stretched_ahead | (not tension_only)) & (not was)
             active[e, l] = was | newly
             grew[l] |= newly
     grown = 0
@@ -734,7 +734,7 @@ def _ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, width):
             geo_tension[e, l] = max(tension[e, l], 0.0)
     for l in range(nl):
         todo[l] = True
-    _mark_stretched_lanes(Y, f0, h, True, n, p, active, todo, width)
+    _mark_stretched_lanes(Y, f0, h, n, p, active, todo, width)
     for l in range(nl):
         todo[l] = True
     _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, width)
@@ -753,7 +753,7 @@ def _ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, width):
             _solve_lanes(kx, factors, m_node, m_vehicle, gh, f0, k1, n, todo)
         for i in range(size):  # the lanes not in todo get their y1 again: their k1 did not change
             y1f[i] = Yf[i] + h * k1f[i]
-        if _mark_stretched_lanes(y1, y1, 0.0, False, n, p, active, todo, width) == 0:
+        if _mark_stretched_lanes(y1, y1, 0.0, n, p, active, todo, width) == 0:
             break
         _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, width)
         _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, factors, todo)
