@@ -257,7 +257,7 @@ def cli(argv: list[str] | None = None) -> int:
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
-    ap.add_argument("--policies", nargs="+", help="paper, paper+I+FF and/or saved policy directories (default: both baselines and the shipped policies)")
+    ap.add_argument("--policies", nargs="+", help="paper, paper+I+FF, paper+I+FF-tuned and/or saved policy directories (default: both baselines and the shipped policies)")
     ap.add_argument("--configs", nargs="+", choices=["free", "tethered"],
                     help="default: both, each saved policy in the one it was trained for; a policy named in --policies "
                          "and trained for another configuration than one named here is refused")

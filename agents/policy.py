@@ -4,6 +4,8 @@
   (residual mode with zero residual);
 - ``paper+I+FF``: the same law with integral action and tether-force feed-forward
   (``tmav_gym.control.integral``), from the observation (load cell, position error, velocity, v_3);
+- ``paper+I+FF-tuned``: that law with the gains re-tuned on the wind-rejection task's validation
+  seeds (``TUNED_IFF_GAINS``);
 - a PPO policy saved by ``train_ppo.py`` (a directory with ``model.zip``, ``vecnormalize.pkl``
   and ``record.json``); one trained with ``[ppo] frame_stack = k`` sees the last k observations,
   so ``start`` begins a new stack and ``act`` needs the ``dones`` of the previous step.
@@ -27,9 +29,12 @@ from typing import Any
 import numpy as np
 
 from tmav_gym.config import ConfigError
-from tmav_gym.control.integral import IntegralFeedforwardController
 
 POLICY_FILES = ("model.zip", "vecnormalize.pkl", "record.json")
+# paper+I+FF with its gains re-tuned on the validation seeds of TetheredWindRejection-v0
+# (``python -m agents.classical_headroom``: the best of a grid over M_p, t_p and the integral pole)
+TUNED_IFF = "paper+I+FF-tuned"
+TUNED_IFF_GAINS = {"overshoot": 0.02, "peak_time_s": 1.4, "integral_pole_ratio": 0.25}
 TRAIN_EXTRA = "pip install 'tmav-gym[train]'"
 
 
@@ -106,37 +111,28 @@ class PaperPolicy:
 
 
 class IntegralFeedforwardPolicy:
-    """``IntegralFeedforwardController`` playing the env in direct mode, from the observation."""
+    """``IntegralFeedforwardController`` playing the env in direct mode, from the observation.
 
-    name = "paper+I+FF"
+    ``gains``: keywords of the controller (``overshoot``, ``peak_time_s``, ``integral_pole_ratio``,
+    ...); none: its defaults, the shipped ``paper+I+FF``. Other gains are another policy, with its
+    own ``name``."""
+
     env_kwargs: dict[str, Any] = {"action_mode": "direct", "attitude_obs": "matrix"}
     trained_for = None
 
+    def __init__(self, name: str = "paper+I+FF", **gains: float):
+        self.name = name
+        self.gains = gains
+
     def start(self, vec_env) -> None:
-        s = vec_env.settings
-        self.settings = s
-        self.ctrl = IntegralFeedforwardController(s.c, s.ctrl_dt, vec_env.num_envs)
-        names = list(s.obs_names)
-        self.i_err = names.index("position error x (m)")
-        self.i_vel = names.index("velocity x (m/s)")
-        self.i_rot = names.index("R[0,0] (body X_B axis, world x)")  # 9 entries, column by column
-        self.i_force = names.index("load cell force x_B (N)")
+        from tmav_gym.envs.baseline import ObservedIntegralFeedforward
+
+        self.ctrl = ObservedIntegralFeedforward(vec_env.settings, vec_env.num_envs, **self.gains)
 
     def act(self, vec_env, obs: np.ndarray, dones: np.ndarray | None = None) -> np.ndarray:
-        from tmav_gym.envs._kernels import direct_action
-
         if dones is not None and dones.any():
             self.ctrl.reset(dones)
-        o = np.asarray(obs, dtype=np.float64)
-        e = o[:, self.i_err:self.i_err + 3]
-        v = o[:, self.i_vel:self.i_vel + 3]
-        # rotation matrix columns X_B, Y_B, Z_B (world); the load cell reads the force in S_B
-        R = o[:, self.i_rot:self.i_rot + 9].reshape(-1, 3, 3).transpose(0, 2, 1)
-        f_body = o[:, self.i_force:self.i_force + 3]
-        f_world = np.einsum("nij,nj->ni", R, f_body)
-        thrust = self.ctrl.thrust_vector(e, v, f_world, R[:, 2, 2])
-        c = self.settings.c
-        return np.array([direct_action(t, c) for t in thrust])
+        return self.ctrl.actions(obs)
 
 
 class PPOPolicy:
@@ -147,7 +143,7 @@ class PPOPolicy:
         missing = [f for f in POLICY_FILES if not (path / f).exists()]
         if missing:
             raise FileNotFoundError(f"{path}: not a saved policy (missing {', '.join(missing)}); "
-                                    "a policy is paper, paper+I+FF or a directory written by tmav train")
+                                    "a policy is paper, paper+I+FF, paper+I+FF-tuned or a directory written by tmav train")
         self.path = path
         self.record = read_record(path / "record.json")
         self.name = self.record.get("name", path.name)
@@ -208,9 +204,11 @@ def check_layout(record: dict, vec_env) -> None:
 
 
 def load_policy(spec: str):
-    """``paper``, ``paper+I+FF`` or a path to a saved PPO policy directory."""
+    """``paper``, ``paper+I+FF``, ``paper+I+FF-tuned`` or a path to a saved PPO policy directory."""
     if spec == "paper":
         return PaperPolicy()
     if spec in ("paper+I+FF", "paper_iff"):
         return IntegralFeedforwardPolicy()
+    if spec == TUNED_IFF:
+        return IntegralFeedforwardPolicy(TUNED_IFF, **TUNED_IFF_GAINS)
     return PPOPolicy(spec)

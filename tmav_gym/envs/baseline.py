@@ -1,4 +1,5 @@
-"""The paper's controller (eqs 18-25) as a policy with the stable-baselines3 ``predict`` interface."""
+"""The paper's controller (eqs 18-25) as a policy with the stable-baselines3 ``predict`` interface,
+and paper+I+FF's command from the observation (:class:`ObservedIntegralFeedforward`)."""
 
 from __future__ import annotations
 
@@ -6,9 +7,62 @@ from typing import Any
 
 import numpy as np
 
+from ..control.integral import IntegralFeedforwardController
 from . import _kernels as K
 
-__all__ = ["BaselinePolicy"]
+__all__ = ["BaselinePolicy", "ObservedIntegralFeedforward"]
+
+
+class ObservedIntegralFeedforward:
+    """paper+I+FF (``tmav_gym.control.integral``) on N envs' observations: what ``tmav evaluate``'s
+    ``paper+I+FF`` baseline plays and what ``residual_base="paper+I+FF"`` adds the residual to.
+
+    ``thrust(obs)`` with (N, d) observations (float32 as the env gives them, any sensor noise
+    included) returns the (N, 3) thrust vectors (N, world) and advances every env's integrator and
+    load-cell filter by one control step; ``reset(mask)`` restarts the envs in ``mask`` (all when
+    None), as at an episode's start. It reads the position error, the velocity, the attitude
+    (matrix or quaternion) and the load cell of ``settings.obs_names``. ``gains``: keywords of
+    ``IntegralFeedforwardController`` (none: the shipped paper+I+FF).
+    """
+
+    def __init__(self, settings: Any, num_envs: int, **gains: float):
+        self.c = settings.c
+        self.ctrl = IntegralFeedforwardController(settings.c, settings.ctrl_dt, num_envs, **gains)
+        names = list(settings.obs_names)
+        self.i_err = names.index("position error x (m)")
+        self.i_vel = names.index("velocity x (m/s)")
+        self.matrix = "R[0,0] (body X_B axis, world x)" in names
+        self.i_att = names.index("R[0,0] (body X_B axis, world x)" if self.matrix else "quaternion w")
+        self.i_force = names.index("load cell force x_B (N)")
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        self.ctrl.reset(mask)
+
+    def rotation(self, o: np.ndarray) -> np.ndarray:
+        """(N, 3, 3) body -> world rotation matrices from float64 observations."""
+        if self.matrix:  # 9 entries, column by column
+            return o[:, self.i_att:self.i_att + 9].reshape(-1, 3, 3).transpose(0, 2, 1)
+        w, x, y, z = (o[:, self.i_att + k] for k in range(4))
+        return np.stack([
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
+        ], axis=1)
+
+    def thrust(self, obs: np.ndarray, extra_force: np.ndarray | None = None) -> np.ndarray:
+        """``extra_force`` (N, 3; N, world): another force known to act on the vehicle, cancelled
+        with the tether's (e.g. the wind's drag in a bound that knows the wind)."""
+        o = np.asarray(obs, dtype=np.float64)
+        R = self.rotation(o)
+        f_world = np.einsum("nij,nj->ni", R, o[:, self.i_force:self.i_force + 3])  # the load cell reads S_B
+        if extra_force is not None:
+            f_world = f_world + extra_force
+        return self.ctrl.thrust_vector(o[:, self.i_err:self.i_err + 3], o[:, self.i_vel:self.i_vel + 3], f_world,
+                                       R[:, 2, 2])
+
+    def actions(self, obs: np.ndarray, extra_force: np.ndarray | None = None) -> np.ndarray:
+        """``thrust(obs, extra_force)`` as direct-mode actions (float64 (N, 3))."""
+        return np.array([K.direct_action(t, self.c) for t in self.thrust(obs, extra_force)])
 
 
 class _SubEnvs:
