@@ -8,6 +8,7 @@ the same seed draw the same numbers.
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 from dataclasses import dataclass, field
@@ -35,6 +36,7 @@ DEFAULTS: dict[str, Any] = {
     "integrator": None,  # None: from the config ("fixed")
     "action_mode": "direct",
     "residual_scale": 5.0,
+    "residual_base": "paper",
     "target": (0.0, 0.0, 10.0),
     "target_range": None,  # None: every episode's target is ``target``
     "wind": "random",
@@ -54,6 +56,9 @@ DEFAULTS: dict[str, Any] = {
     "error_reward": "rms",
     "termination_penalty": "auto",
 }
+
+# What ``action_mode="residual"`` adds the action to (``residual_base``).
+RESIDUAL_BASES = ("paper", "paper+I+FF")
 
 # Default standard deviations of ``sensor_noise=True`` (per observation entry).
 SENSOR_NOISE_DEFAULTS = {
@@ -191,6 +196,7 @@ class Settings:
     target_range: tuple[float, float, float] | None  # (height low, height high, radius), m
     wind_spec: Any
     action_mode: str
+    residual_base: str  # "paper" | "paper+I+FF" (residual mode)
     start: str
     start_position_noise: np.ndarray
     start_velocity_noise: np.ndarray
@@ -199,6 +205,22 @@ class Settings:
     noise_std: np.ndarray
     noise_on: bool
     obs_names: list[str] = field(default_factory=list)
+
+    @property
+    def base_in_python(self) -> bool:
+        """True when the residual's base is computed outside the kernels (paper+I+FF from the
+        observation), which then run in direct mode on ``e_direct``."""
+        return self.action_mode == "residual" and self.residual_base != "paper"
+
+    @property
+    def action_obs_index(self) -> int:
+        return self.obs_names.index("previous action 0")
+
+    @functools.cached_property
+    def e_direct(self) -> np.ndarray:
+        e = self.e.copy()
+        e[K.E_MODE] = K.MODE_DIRECT
+        return e
 
     @property
     def obs_dim(self) -> int:
@@ -275,6 +297,10 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
     target = _vec3("target", kw["target"])
     mode = _choice("action_mode", kw["action_mode"], ("direct", "residual"))
     residual_scale = _number("residual_scale", kw["residual_scale"], non_negative=True)
+    residual_base = _choice("residual_base", kw["residual_base"], RESIDUAL_BASES)
+    if residual_base != "paper" and mode != "residual":
+        raise _err("residual_base", f"= {residual_base!r} is the base of action_mode='residual'; the env has "
+                                    f"action_mode={mode!r}")
     try:
         wind_spec = make_wind(kw["wind"], kw["turbulence"])
     except ValueError as exc:
@@ -386,6 +412,7 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
         target_range=target_range,
         wind_spec=wind_spec,
         action_mode=mode,
+        residual_base=residual_base,
         start=start,
         start_position_noise=pos_noise,
         start_velocity_noise=vel_noise,

@@ -12,6 +12,7 @@ from gymnasium import spaces
 
 from .. import sim
 from . import _kernels as K
+from . import _residual
 from ._info import RENDER_MODES, check_render_mode, render_fps, reset_info, step_info
 from ._settings import DEFAULTS, SENSOR_NOISE_DEFAULTS, Episode, Settings, build_settings, sample_episode
 from .wind import make_wind
@@ -98,7 +99,15 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
       tether's pull). :meth:`thrust_to_action` inverts the map, :meth:`action_to_thrust` applies it.
     * ``action_mode="residual"``: ``T = T_paper(state) + residual_scale * a`` (N, per axis;
       ``residual_scale`` = 5 N by default), ``T_paper`` the paper's controller on the true state.
-      ``a = 0`` is exactly the paper's controller.
+      ``a = 0`` is exactly the paper's controller. With ``residual_base="paper+I+FF"``,
+      ``T = T_I+FF(obs) + residual_scale * a`` instead: ``T_I+FF`` is the paper's law with integral
+      action and load-cell feed-forward (``tmav_gym.control.integral``, the ``paper+I+FF``
+      baseline of ``tmav evaluate``) computed from the observation the env returned last (sensor
+      noise included), its integrator and load-cell filter kept per env and restarted at every
+      reset; ``a = 0`` is that baseline's episode, bit for bit. The observation stays the same
+      (the integrator is not in it; the previous-action entries and the action-rate penalty are
+      the residual's). ``baseline_action()`` and ``BaselinePolicy`` give zeros in residual mode:
+      the base, whichever it is.
 
     In both modes the final command is saturated with the paper's limits (f_min, f_max, phi_max;
     ``sim.advance``), so no policy gets more actuator than the baseline. ``info["thrust_vector"]``
@@ -213,6 +222,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     | `integrator`           | config (`"fixed"`) | `"fixed"` (one ROS2 step per 2 ms) or `"accurate"` (64 sub-steps; accuracy in docs/model.md) |
     | `action_mode`          | `"direct"`      | `"direct"` or `"residual"` (see Action Space) |
     | `residual_scale`       | `5.0`           | N per unit action in residual mode |
+    | `residual_base`        | `"paper"`       | what residual mode adds the action to: `"paper"` (the paper's law on the true state) or `"paper+I+FF"` (paper+I+FF from the observation, integrator per env; see Action Space); only with `action_mode="residual"` |
     | `target`               | `(0, 0, 10)`    | `r_d`, m |
     | `target_range`         | `None`          | `{"height": (low, high), "radius": r}` (m): a new `r_d` each episode, height uniform in the range, horizontal position uniform over the disc of radius `r` around the anchor; every point must be above `floor_height` and (tethered) within the tether's reach; `None`: always `target` (unused otherwise) |
     | `wind`                 | `"random"`      | `"random"` (amplitude U(0, 10) m/s, frequency U(0.2, 1) Hz, phase and direction U(0, 2 pi)), `"none"`, `"paper-3"`/`"paper-5"`/`"paper-7"`/`"paper-9"` (X axis, 0.5 Hz, phase 0), a number (paper case of that amplitude), a dict (`{"type": "random", "amplitude": (0, 5), "mean_speed": (0, 3)}`) or a spec object from `tmav_gym.envs.wind` |
@@ -267,6 +277,13 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         self._armed = False
         self._err2_sum = 0.0
         self._return = 0.0
+        # residual_base="paper+I+FF": its integrator and load-cell filter, and the observation it reads
+        self._base = None
+        if s.base_in_python:
+            from .baseline import ObservedIntegralFeedforward
+
+            self._base = ObservedIntegralFeedforward(s, 1)
+        self._last_obs: np.ndarray | None = None
 
     # ---- public helpers ------------------------------------------------------------------
 
@@ -316,6 +333,11 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     def action_to_thrust(self, action) -> np.ndarray:
         """The thrust-vector command (N, world, before saturation) an action gives now."""
         a = np.asarray(action, dtype=np.float64).reshape(3)
+        if self._base is not None and self._last_obs is not None:
+            import copy
+
+            base = copy.deepcopy(self._base).thrust(self._last_obs[None])[0]  # a copy: asking advances no integrator
+            return base + self._s.e[K.E_RESIDUAL_SCALE] * np.clip(a, -1.0, 1.0)
         state = self._state if self._state is not None else sim.initial_state(self._target, params=self._s.p, n_nodes=self._s.n)
         return K.prepare(a, state, self._target, self._s.c, self._s.e)[1]
 
@@ -348,6 +370,9 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
                                     self._zeros3, self._zeros3, self._zeros3, ep.noise[0], s.noise_std,
                                     s.obs_high, s.e, ep.armed, s.n_steps)
         rec[K.R_THRUST:K.R_THRUST + 3] = 0.0
+        if self._base is not None:
+            self._base.reset()
+            self._last_obs = obs
         info = reset_info(self._tethered, rec, nodes, 0.0, ep.target)
         self._shown(info)
         return obs, info
@@ -368,17 +393,27 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         k1 = k + 1
         noise = ep.noise[k1] if s.noise_on and k1 < ep.noise.shape[0] else ep.noise[0]
         remaining = s.n_steps - k1 if k1 < s.n_steps else 0
+        e, prev = s.e, self._prev_action
+        if self._base is not None:  # the kernels run the command base + residual in direct mode
+            if np.isnan(a).any():
+                raise ValueError(f"TetheredHover: action contains NaN: {action!r}")
+            a_res, a_dir = _residual.direct_actions(s, self._base, self._last_obs[None], a[None])
+            a, e, prev = a_dir[0], s.e_direct, a_dir[0]  # prev = action: the kernel's action-rate term is 0
         # one compiled call: a block of one env through ``K.step_block``, exactly as ``K.step_batch``
         # runs each block (so env i of a batch is this env bit for bit)
         try:
             ok, new, a_clip, cmd, obs, rec, nodes = K.step(
                 a, self._state, k * s.ctrl_dt, k1 * s.ctrl_dt, s.h, s.n_substeps, s.p, s.c, ep.wind, ep.gusts, s.n,
-                s.integrator, s.accurate_substeps, ep.target, s.e, self._prev_action, noise, s.noise_std, s.obs_high,
+                s.integrator, s.accurate_substeps, ep.target, e, prev, noise, s.noise_std, s.obs_high,
                 self._armed, remaining)
         except _PHYSICS_ERRORS:
-            ok, obs, rec, nodes, new, a_clip = self._step_guarded(a, k, noise, remaining)
+            ok, obs, rec, nodes, new, a_clip = self._step_guarded(a, k, noise, remaining, e, prev)
         if not ok:
             raise ValueError(f"TetheredHover: action contains NaN: {action!r}")
+        if self._base is not None:
+            _residual.as_residual(s, obs[None], rec[None], a_res, self._prev_action[None])
+            a_clip = a_res[0]
+            self._last_obs = obs
         self._state = new
         self._prev_action = a_clip
         self._step = k1
@@ -394,21 +429,21 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         self._shown(info)
         return obs, reward, terminated, truncated, info
 
-    def _step_guarded(self, a, k, noise, remaining):
+    def _step_guarded(self, a, k, noise, remaining, e, prev_action):
         """The step in three calls, each guarded (an arithmetic error inside the kernels)."""
         s = self._s
         ep = self._episode
         prev = self._state
         if np.isnan(np.asarray(a, dtype=np.float64)).any():
             return False, None, None, None, prev, None
-        a_clip, cmd = K.prepare(np.asarray(a, dtype=np.float64), prev, ep.target, s.c, s.e)
+        a_clip, cmd = K.prepare(np.asarray(a, dtype=np.float64), prev, ep.target, s.c, e)
         try:
             new = sim.advance(prev, cmd, k * s.ctrl_dt, s.h, s.n_substeps, s.p, s.c, ep.wind, ep.gusts, s.n,
                               s.integrator, s.accurate_substeps)
         except _PHYSICS_ERRORS:
             new = np.full_like(prev, np.nan)
-        args = (prev, (k + 1) * s.ctrl_dt, s.p, s.c, ep.wind, ep.gusts, s.n, ep.target, a_clip, self._prev_action, cmd,
-                noise, s.noise_std, s.obs_high, s.e, self._armed, remaining)
+        args = (prev, (k + 1) * s.ctrl_dt, s.p, s.c, ep.wind, ep.gusts, s.n, ep.target, a_clip, prev_action, cmd,
+                noise, s.noise_std, s.obs_high, e, self._armed, remaining)
         try:
             obs, rec, nodes = K.observe(new, *args)
         except _PHYSICS_ERRORS:

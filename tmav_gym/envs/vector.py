@@ -30,6 +30,7 @@ from gymnasium.vector.utils import batch_space
 from .. import sim
 from ..physics.params import N_WIND
 from . import _kernels as K
+from . import _residual
 from ._info import RENDER_MODES, check_render_mode, info_row, render_fps, reset_info, step_info
 from ._settings import Settings, build_settings, sample_episode
 from ._threads import ThreadChoice
@@ -67,6 +68,13 @@ class HoverBatch:
         self._zero_rows = np.zeros(N, dtype=np.int64)
         self._n_rows = rows
         self.threads = ThreadChoice(N)  # serial or parallel steps, whichever has lately been faster
+        # residual_base="paper+I+FF": every env's integrator and load-cell filter, and the observations they read
+        self.base = None
+        if s.base_in_python:
+            from .baseline import ObservedIntegralFeedforward
+
+            self.base = ObservedIntegralFeedforward(s, N)
+        self.last_obs = np.zeros((N, s.obs_dim), dtype=np.float32)
 
     # ---- resets ------------------------------------------------------------------------------
 
@@ -112,6 +120,11 @@ class HoverBatch:
                                           np.zeros(k, dtype=np.int64), s.noise_std, s.obs_high, s.e, self.armed[idx],
                                           np.full(k, s.n_steps, dtype=np.int64))
         rec[:, K.R_THRUST:K.R_THRUST + 3] = 0.0
+        if self.base is not None:
+            mask = np.zeros(self.num_envs, dtype=np.bool_)
+            mask[idx] = True
+            self.base.reset(mask)
+            self.last_obs[idx] = obs
         return obs, rec, nodes
 
     # ---- the step ----------------------------------------------------------------------------
@@ -149,13 +162,21 @@ class HoverBatch:
         times1 = steps1 * s.ctrl_dt
         rows = np.minimum(steps1, self._n_rows - 1) if s.noise_on else self._zero_rows
         remaining = np.maximum(s.n_steps - steps1, 0)
+        e, prev_a = s.e, self.prev_actions
+        if self.base is not None:  # the kernels run the commands base + residual in direct mode
+            a_res, a = _residual.direct_actions(s, self.base, self.last_obs, a)
+            e, prev_a = s.e_direct, a  # prev = action: the kernel's action-rate term is 0
         try:
             new, a_clip, cmd, obs, rec, nodes = self.threads.run(
                 K.step_batch, a, prev, times, times1, s.h, s.n_substeps, s.p, s.c, self.winds, self.gusts, s.n,
-                s.integrator, s.accurate_substeps, self.targets, s.e, self.prev_actions, self.noise, rows,
+                s.integrator, s.accurate_substeps, self.targets, e, prev_a, self.noise, rows,
                 s.noise_std, s.obs_high, self.armed, remaining)
         except _PHYSICS_ERRORS:
-            new, a_clip, obs, rec, nodes = self._step_guarded(a, prev, times, times1, rows, remaining)
+            new, a_clip, obs, rec, nodes = self._step_guarded(a, prev, times, times1, rows, remaining, e, prev_a)
+        if self.base is not None:
+            _residual.as_residual(s, obs, rec, a_res, self.prev_actions)
+            a_clip = a_res
+            self.last_obs = obs.copy()
         self.states = new  # rows that were not finite were rolled back
         self.prev_actions = a_clip
         self.steps = steps1
@@ -167,18 +188,18 @@ class HoverBatch:
         truncated = steps1 >= s.n_steps
         return obs, rec, nodes, reward, terminated, truncated
 
-    def _step_guarded(self, a, prev, times, times1, rows, remaining):
+    def _step_guarded(self, a, prev, times, times1, rows, remaining, e, prev_actions):
         """Rare path (an arithmetic error inside ``step_batch``): the step in three calls, the physics
         and the readout each guarded per env, as the single env's ``_step_guarded`` does."""
         s = self.s
-        a_clip, cmd = K.prepare_batch(a, prev, self.targets, s.c, s.e)
+        a_clip, cmd = K.prepare_batch(a, prev, self.targets, s.c, e)
         try:
             new = self.threads.run(sim.advance_batch, prev, cmd, times, s.h, s.n_substeps, s.p, s.c, self.winds,
                                    self.gusts, s.n, s.integrator, s.accurate_substeps, learn=False)
         except _PHYSICS_ERRORS:
             new = self._advance_each(prev, cmd, times)
-        args = (prev, times1, s.p, s.c, self.winds, self.gusts, s.n, self.targets, a_clip, self.prev_actions, cmd,
-                self.noise, rows, s.noise_std, s.obs_high, s.e, self.armed, remaining)
+        args = (prev, times1, s.p, s.c, self.winds, self.gusts, s.n, self.targets, a_clip, prev_actions, cmd,
+                self.noise, rows, s.noise_std, s.obs_high, e, self.armed, remaining)
         try:
             obs, rec, nodes = K.observe_batch(new, *args)
         except _PHYSICS_ERRORS:
