@@ -208,7 +208,8 @@ def write_record(out: Path, record: dict) -> None:
     (out / "record.json").write_text(json.dumps(record, indent=2) + "\n")
 
 
-def plot_learning_curve(out: Path, name: str, evaluations: list[dict], baseline_rms: float | None) -> None:
+def plot_learning_curve(out: Path, name: str, evaluations: list[dict], baseline_rms: float | None,
+                        baseline_label: str = "paper's controller") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -218,7 +219,7 @@ def plot_learning_curve(out: Path, name: str, evaluations: list[dict], baseline_
     steps = [e["timesteps"] for e in evaluations]
     ax.plot(steps, [e["rms_mean"] for e in evaluations], "o-", label="PPO (deterministic)")
     if baseline_rms is not None:
-        ax.axhline(baseline_rms, color="k", ls="--", label="paper's controller")
+        ax.axhline(baseline_rms, color="k", ls="--", label=baseline_label)
     ax.set_xlabel("environment steps")
     ax.set_ylabel("mean episode RMS error, eq 26 (m)")
     ax.set_title(f"{name}: validation winds")
@@ -373,19 +374,22 @@ def train(config_path: str, out: str | None = None, timesteps: int | None = None
         "interrupted": interrupted,
         "resumed_from": None if resume is None else str(resume),
         "machine": {"cpu": _cpu(), "cores": os.cpu_count(), "python": platform.python_version()},
-        "validation": {"seed": VALIDATION_SEED, "episodes": run["eval_episodes"], "paper_rms_mean": baseline},
+        # paper_rms_mean: zero residual, i.e. the residual's base (residual_base; the paper's by default)
+        "validation": {"seed": VALIDATION_SEED, "episodes": run["eval_episodes"], "paper_rms_mean": baseline,
+                       "residual_base": s.residual_base},
         "evaluations": evaluations,
     })
-    plot_learning_curve(out_dir, run["name"], evaluations, baseline)
+    base = "paper's controller" if s.residual_base == "paper" else s.residual_base
+    plot_learning_curve(out_dir, run["name"], evaluations, baseline, base)
     print(f"saved {out_dir} ({model.num_timesteps} steps, {wall:.0f} s; validation RMS {final['rms_mean']:.4f} m, "
-          f"paper's controller {baseline:.4f} m)")
+          f"{base} {baseline:.4f} m)")
     if interrupted:
         raise KeyboardInterrupt  # the caller still learns that training was stopped
     return out_dir
 
 
 def evaluate_baseline(env_kwargs: dict, episodes: int) -> float:
-    """The paper's controller on the validation seeds (residual mode, zero residual)."""
+    """Zero residual on the validation seeds: the paper's controller, or the env's ``residual_base``."""
     kw = dict(env_kwargs, action_mode="residual")
     vec = make_vec_env(episodes, kw, VALIDATION_SEED)
     vec.reset()

@@ -107,6 +107,30 @@ def test_residual_adds_to_the_base_and_is_what_the_observation_reads(warm):
         env.step(np.array([np.nan, 0.0, 0.0]))
 
 
+def test_observe_integral_appends_the_bases_integrator(warm):
+    with pytest.raises(ValueError, match="observe_integral"):
+        TetheredHoverEnv(action_mode="residual", observe_integral=True)  # the paper's base has none
+    env = TetheredHoverEnv(**SHORT, **IFF, observe_integral=True)
+    assert env.observation_space.shape == (27,) and env.obs_names[-1].startswith("paper+I+FF integral")
+    obs, _ = env.reset(seed=2)
+    assert np.array_equal(obs[-3:], np.zeros(3, dtype=np.float32))
+    for _ in range(20):
+        obs, *_ = env.step(np.zeros(3))
+    assert np.array_equal(obs[-3:], env._base.ctrl.z[0].astype(np.float32)) and np.any(obs[-3:])
+    # same trajectory as without it; the batched envs give the same rows
+    ref = TetheredHoverEnv(**SHORT, **IFF)
+    ref.reset(seed=2)
+    for _ in range(20):
+        ref_obs, *_ = ref.step(np.zeros(3))
+    assert np.array_equal(obs[:24], ref_obs)
+    vec = TetheredHoverSB3VecEnv(num_envs=2, **SHORT, **IFF, observe_integral=True)
+    vec.seed(2)
+    assert vec.reset().shape == (2, 27)
+    for _ in range(20):
+        vobs, *_ = vec.step(np.zeros((2, 3)))
+    assert np.array_equal(vobs[0], obs)
+
+
 @pytest.mark.parametrize("env_id", ["TetheredHover-v0", task_id("wind_rejection", True), task_id("turbulence", False)])
 def test_check_envs(warm, env_id, tmp_path, monkeypatch):
     from gymnasium.utils.env_checker import check_env
@@ -119,4 +143,6 @@ def test_check_envs(warm, env_id, tmp_path, monkeypatch):
         warnings.simplefilter("always")
         check_env(gym.make(env_id, **IFF).unwrapped)
         sb3_check_env(gym.make(env_id, **IFF).unwrapped, warn=True)
+        check_env(gym.make(env_id, **IFF, observe_integral=True).unwrapped)
+        sb3_check_env(gym.make(env_id, **IFF, observe_integral=True).unwrapped, warn=True)
     assert not w, [str(x.message) for x in w]

@@ -5,8 +5,9 @@ env returned last (exactly what ``tmav evaluate``'s paper+I+FF baseline computes
 ``T_base + residual_scale * a`` goes to the kernels as the direct-mode action that commands it
 (``direct_action``: the saturated sum, as residual mode's command is saturated). Then the
 observation's "previous action" entries, the action-rate reward and ``info["action"]`` are made
-the residual's again, so the env reads as residual mode does. Shared by the single and the
-batched env, on (N, ...) arrays.
+the residual's again, so the env reads as residual mode does. With ``observe_integral`` the
+base's integrator state is appended to the observation. Shared by the single and the batched env,
+on (N, ...) arrays.
 """
 
 from __future__ import annotations
@@ -32,3 +33,11 @@ def as_residual(s: Settings, obs: np.ndarray, rec: np.ndarray, a_res: np.ndarray
     rate = -s.e[K.E_W_RATE] * np.sum((a_res - prev_res) ** 2, axis=1)
     rec[:, K.R_REWARD] += rate
     rec[:, K.R_REW_RATE] = rate
+
+
+def with_integral(s: Settings, base, obs: np.ndarray, rows=slice(None)) -> np.ndarray:
+    """``obs`` (N, d) with the base's integrator state of envs ``rows`` appended (observe_integral)."""
+    if not s.extra_high.shape[0]:
+        return obs
+    z = np.clip(base.ctrl.z[rows], -s.extra_high, s.extra_high).astype(np.float32)
+    return np.concatenate([obs, z], axis=1)

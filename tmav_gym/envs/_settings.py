@@ -37,6 +37,7 @@ DEFAULTS: dict[str, Any] = {
     "action_mode": "direct",
     "residual_scale": 5.0,
     "residual_base": "paper",
+    "observe_integral": False,
     "target": (0.0, 0.0, 10.0),
     "target_range": None,  # None: every episode's target is ``target``
     "wind": "random",
@@ -81,6 +82,7 @@ OBS_VELOCITY_MAX = 50.0  # m/s
 OBS_OMEGA_MAX = 50.0  # rad/s
 OBS_FORCE_MAX = 1000.0  # N
 OBS_WIND_MAX = 50.0  # m/s
+INTEGRAL_MAX = 2.0  # m s, paper+I+FF's integrator clamp (IntegralFeedforwardController's integral_limit)
 
 
 def _err(key: str, msg: str) -> ValueError:
@@ -205,6 +207,13 @@ class Settings:
     noise_std: np.ndarray
     noise_on: bool
     obs_names: list[str] = field(default_factory=list)
+    # bounds of the entries appended outside the kernels (observe_integral), after obs_high's
+    extra_high: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def space_high(self) -> np.ndarray:
+        """Bounds of the whole observation (the kernels' entries, then the appended ones)."""
+        return np.concatenate([self.obs_high, self.extra_high])
 
     @property
     def base_in_python(self) -> bool:
@@ -224,6 +233,7 @@ class Settings:
 
     @property
     def obs_dim(self) -> int:
+        """Entries the kernels write (the observation without the appended ones)."""
         return int(self.obs_high.shape[0])
 
     @property
@@ -301,6 +311,10 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
     if residual_base != "paper" and mode != "residual":
         raise _err("residual_base", f"= {residual_base!r} is the base of action_mode='residual'; the env has "
                                     f"action_mode={mode!r}")
+    observe_integral = _bool("observe_integral", kw["observe_integral"])
+    if observe_integral and residual_base != "paper+I+FF":
+        raise _err("observe_integral", "= True observes paper+I+FF's integrator: it needs action_mode='residual' "
+                                       f"and residual_base='paper+I+FF', the env has {mode!r} / {residual_base!r}")
     try:
         wind_spec = make_wind(kw["wind"], kw["turbulence"])
     except ValueError as exc:
@@ -360,6 +374,11 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
     add("action", [f"previous action {k}" for k in range(3)], 1.0)
     if observe_wind:
         add("wind", [f"wind velocity {a} (m/s)" for a in "xyz"], OBS_WIND_MAX)
+    n_kernel = len(names)
+    if observe_integral:  # appended by the env, after the kernels' entries
+        add("integral", [f"paper+I+FF integral of position error {a} (m s)" for a in "xyz"], INTEGRAL_MAX)
+    extra_high = np.array(high[n_kernel:])
+    del high[n_kernel:], groups[n_kernel:]
 
     sn = kw["sensor_noise"]
     if sn is None or sn is False:
@@ -421,6 +440,7 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
         noise_std=noise_std,
         noise_on=noise_on,
         obs_names=names,
+        extra_high=extra_high,
     )
 
 

@@ -128,6 +128,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     | 18-20 | tether force on the vehicle in S_B (load cell; 0 when free)   | 1000        | N     |
     | 21-23 | previous action (the clipped action just applied; 0 at reset) | 1           | -     |
     | 24-26 | wind velocity at the vehicle, world (only ``observe_wind``)   | 50          | m/s   |
+    | last 3 | paper+I+FF's integral of the position error (only ``observe_integral``, after the wind if any) | 2 (its clamp) | m s |
 
     With ``attitude_obs="quaternion"`` entries 6-14 are replaced by the attitude quaternion
     (w, x, y, z), sign chosen so that w >= 0, and every later index moves down by 5 (19 entries,
@@ -234,6 +235,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     | `start_velocity_noise` | `0.5`           | m/s, same for the start velocity |
     | `attitude_obs`         | `"matrix"`      | `"matrix"` (rotation-matrix columns) or `"quaternion"` |
     | `observe_wind`         | `False`         | append the wind velocity at the vehicle (an anemometer) |
+    | `observe_integral`     | `False`         | append paper+I+FF's integrator state (the base's own memory, computed from earlier observations: no new sensor); only with `residual_base="paper+I+FF"` |
     | `sensor_noise`         | `None`          | `True` (defaults: `SENSOR_NOISE_DEFAULTS`), a factor on them, or a dict of per-sensor std (`position`, `velocity`, `attitude`, `angular_velocity`, `tether_force`, `wind`; others 0) |
     | `floor_height`         | `0.5`           | m, crash height |
     | `max_distance`         | `20.0`          | m, radius of the region around `r_d` |
@@ -265,7 +267,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         self._renderer = None
         self._last_info: dict[str, Any] | None = None  # kept only when rendering
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
-        high32 = s.obs_high.astype(np.float32)
+        high32 = s.space_high.astype(np.float32)
         self.observation_space = spaces.Box(-high32, high32, dtype=np.float32)
         self._zeros3 = np.zeros(3)
         self._tethered = bool(s.cfg.tethered)
@@ -373,6 +375,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         if self._base is not None:
             self._base.reset()
             self._last_obs = obs
+            obs = _residual.with_integral(s, self._base, obs[None])[0]
         info = reset_info(self._tethered, rec, nodes, 0.0, ep.target)
         self._shown(info)
         return obs, info
@@ -414,6 +417,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
             _residual.as_residual(s, obs[None], rec[None], a_res, self._prev_action[None])
             a_clip = a_res[0]
             self._last_obs = obs
+            obs = _residual.with_integral(s, self._base, obs[None])[0]
         self._state = new
         self._prev_action = a_clip
         self._step = k1

@@ -125,6 +125,7 @@ class HoverBatch:
             mask[idx] = True
             self.base.reset(mask)
             self.last_obs[idx] = obs
+            obs = _residual.with_integral(s, self.base, obs, idx)
         return obs, rec, nodes
 
     # ---- the step ----------------------------------------------------------------------------
@@ -177,6 +178,7 @@ class HoverBatch:
             _residual.as_residual(s, obs, rec, a_res, self.prev_actions)
             a_clip = a_res
             self.last_obs = obs.copy()
+            obs = _residual.with_integral(s, self.base, obs)
         self.states = new  # rows that were not finite were rolled back
         self.prev_actions = a_clip
         self.steps = steps1
@@ -325,12 +327,12 @@ class TetheredHoverVectorEnv(EpisodeLengthSpec, BatchAccessors, VectorEnv):
         self._renderer = None
         self._last_info: dict[str, Any] | None = None  # kept only when rendering
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
-        high32 = self._s.obs_high.astype(np.float32)
+        high32 = self._s.space_high.astype(np.float32)
         self.single_observation_space = spaces.Box(-high32, high32, dtype=np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
-        self._obs = np.zeros((self.num_envs, self._s.obs_dim), dtype=np.float32)
+        self._obs = np.zeros((self.num_envs, self._s.space_high.shape[0]), dtype=np.float32)
         self._has_reset = False
 
     def thrust_to_action(self, thrust_vectors) -> np.ndarray:
