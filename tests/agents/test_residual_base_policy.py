@@ -1,0 +1,53 @@
+"""A residual on paper+I+FF through training and evaluation: the config key, the saved policy's env,
+and zero residual as tmav evaluate's paper+I+FF baseline on the task's own episodes."""
+
+import numpy as np
+import pytest
+
+from agents.evaluate import TASK_SEED, evaluate, play_episodes
+from agents.policy import PaperPolicy, PPOPolicy, load_policy
+from agents.train_ppo import cli as train_cli
+from agents.train_ppo import load_train_config
+from tmav_gym import TASKS
+from tmav_gym.config import ConfigError
+
+IFF_ENV = 'residual_base = "paper+I+FF"\nobserve_integral = true\n'
+
+
+class ZeroResidualOnIFF(PaperPolicy):
+    """Zero residual in an env whose residual base is paper+I+FF."""
+
+    name = "zero residual on paper+I+FF"
+    env_kwargs = {"action_mode": "residual", "residual_base": "paper+I+FF"}
+
+
+def test_zero_residual_reproduces_the_paper_iff_baseline_on_the_task():
+    task = TASKS["wind_rejection"]
+    ref = play_episodes(load_policy("paper+I+FF"), "tethered", task, TASK_SEED, 3)
+    got = play_episodes(ZeroResidualOnIFF(), "tethered", task, TASK_SEED, 3)
+    assert np.array_equal(got.rms, ref.rms)
+    assert np.allclose(got.thrust_mean, ref.thrust_mean, rtol=1e-12)
+
+
+def test_the_config_key_is_checked_by_the_env(tmp_path, capsys):
+    cfg = tmp_path / "train_bad.toml"
+    cfg.write_text('[env]\naction_mode = "residual"\nresidual_base = "pid"\n')
+    with pytest.raises(ConfigError, match="residual_base.*'paper', 'paper\\+I\\+FF'"):
+        load_train_config(cfg)
+    assert train_cli([str(cfg)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "residual_base" in err
+
+
+@pytest.fixture(scope="module")
+def iff_policy(train_tiny):
+    return train_tiny("residual_iff", env=IFF_ENV, ppo="frame_stack = 2\n", timesteps=1024)
+
+
+def test_a_residual_on_paper_iff_is_saved_and_evaluated(iff_policy):
+    policy = PPOPolicy(iff_policy)
+    assert policy.env_kwargs["residual_base"] == "paper+I+FF" and policy.env_kwargs["observe_integral"] is True
+    assert policy.record["validation"]["residual_base"] == "paper+I+FF"
+    assert len(policy.record["obs_names"]) == 27
+    rows = evaluate([str(iff_policy)], ["tethered"], random_episodes=2, tasks=["wind_rejection"])
+    assert rows[0]["task"] == "wind_rejection" and rows[0]["episodes"] == 2 and np.isfinite(rows[0]["rms_mean"])
