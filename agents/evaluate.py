@@ -15,7 +15,8 @@ target and the start):
   ``TetheredWindRejection-v0``), ``--random-episodes`` episodes each; a policy trained on the
   default episodes plays them as they are (how it generalises).
 The random winds and the tasks draw from test seed blocks disjoint from every training and
-validation seed (``train_ppo.py``).
+validation seed (``train_ppo.py``); ``--split validation`` plays validation blocks instead, to
+choose among trained policies (a shipped seed, a variant) without the test seeds.
 
 Configurations (``--configs``): free and tethered. A saved policy runs in the one it was trained
 for; named in ``--policies`` with a ``--configs`` it was not trained for, it is refused.
@@ -49,16 +50,21 @@ from tmav_gym.physics.params import C_F_MAX, C_F_MIN, C_PHI_MAX
 
 try:
     from agents.policy import USER_ERRORS, PolicyError, load_policy
-    from agents.train_ppo import TEST_SEED, positive_int
+    from agents.train_ppo import TEST_SEED, VALIDATION_SEED, positive_int
 except ImportError:  # run as a script: python agents/evaluate.py
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     from agents.policy import USER_ERRORS, PolicyError, load_policy
-    from agents.train_ppo import TEST_SEED, positive_int
+    from agents.train_ppo import TEST_SEED, VALIDATION_SEED, positive_int
 
 SHIPPED = Path(__file__).resolve().parent / "policies"
 PAPER_AMPLITUDES = (3.0, 5.0, 7.0, 9.0)
 PAPER_SEED = TEST_SEED + 500_000  # start offsets for the paper's cases
 TASK_SEED = TEST_SEED + 1_000_000  # the tasks' episodes
+# (random winds of hover, the paper's cases, the tasks) per split: ``--split validation`` chooses
+# among trained policies without touching the test seeds; its tasks are the episodes ``tmav train``
+# validates on (VALIDATION_SEED), its hover blocks sit after them
+SEED_BLOCKS = {"test": (TEST_SEED, PAPER_SEED, TASK_SEED),
+               "validation": (VALIDATION_SEED + 1_000_000, VALIDATION_SEED + 500_000, VALIDATION_SEED)}
 HOVER = "hover"  # the env's default episode: the paper's cases and the random winds
 TASK_NAMES = (HOVER, *TASKS)
 SATURATION_RTOL = 1e-6  # a command this close (relative) to a limit counts as saturated
@@ -82,12 +88,18 @@ def saturated(thrust: np.ndarray, c: np.ndarray) -> np.ndarray:
             | (tilt >= c[C_PHI_MAX] * (1.0 - SATURATION_RTOL)))
 
 
+# keywords that define the episode (the task's), never taken from the env a policy was trained in
+EPISODE_KEYS = ("target", "target_range", "wind", "turbulence", "start", "start_position_noise",
+                "start_velocity_noise", "episode_seconds")
+
+
 def play_episodes(policy, config: str, env_kwargs: dict, seed: int, episodes: int) -> Episodes:
-    """``episodes`` episodes on seeds seed, seed+1, ... of the env with ``env_kwargs`` on top of the
-    policy's own keywords (the episode's keywords win)."""
+    """``episodes`` episodes on seeds seed, seed+1, ... of the env with ``env_kwargs`` (the episode's
+    keywords; the env's defaults for the others of ``EPISODE_KEYS``) on top of the policy's own
+    keywords (its action mode, observation, ...; a policy trained on a task keeps none of its episodes)."""
     from tmav_gym.envs import TetheredHoverSB3VecEnv
 
-    kwargs = dict(policy.env_kwargs)
+    kwargs = {k: v for k, v in policy.env_kwargs.items() if k not in EPISODE_KEYS}
     kwargs.update(env_kwargs, tethered=(config == "tethered"))
     vec = TetheredHoverSB3VecEnv(num_envs=episodes, **kwargs)
     vec.seed(seed)
@@ -156,21 +168,22 @@ def row(policy, config: str, task: str, wind_set: str, amplitude: float | None, 
 
 
 def evaluate(policies: list[str] | None = None, configs: list[str] | None = None, paper_episodes: int = 16,
-             random_episodes: int = 100, tasks: list[str] | None = None) -> list[dict]:
+             random_episodes: int = 100, tasks: list[str] | None = None, split: str = "test") -> list[dict]:
     """Results of the runs ``planned_runs(policies, configs)``, configuration by configuration, on
     ``tasks`` (names of ``TASK_NAMES``; None: all). ``random_episodes`` per task and for the random
-    winds of ``hover``."""
+    winds of ``hover``; ``split``: the seed blocks of ``SEED_BLOCKS`` ("test" or "validation")."""
     tasks = TASK_NAMES if tasks is None else tasks
+    random_seed, paper_seed, task_seed = SEED_BLOCKS[split]
     results = []
     for policy, config in planned_runs(policies, configs):
         if HOVER in tasks:
             for amp in PAPER_AMPLITUDES:
-                ep = play_episodes(policy, config, {"wind": f"paper-{amp:g}"}, PAPER_SEED, paper_episodes)
+                ep = play_episodes(policy, config, {"wind": f"paper-{amp:g}"}, paper_seed, paper_episodes)
                 results.append(row(policy, config, HOVER, "paper", amp, ep))
-            ep = play_episodes(policy, config, {"wind": "random"}, TEST_SEED, random_episodes)
+            ep = play_episodes(policy, config, {"wind": "random"}, random_seed, random_episodes)
             results.append(row(policy, config, HOVER, "random", None, ep))
         for task in (t for t in TASKS if t in tasks):
-            ep = play_episodes(policy, config, TASKS[task], TASK_SEED, random_episodes)
+            ep = play_episodes(policy, config, TASKS[task], task_seed, random_episodes)
             wind_set = "none" if TASKS[task].get("wind") == "none" else "random"
             results.append(row(policy, config, task, wind_set, None, ep))
     return results
@@ -241,7 +254,7 @@ def cli(argv: list[str] | None = None) -> int:
     add_arguments(parser)
     args = parser.parse_args(argv)
     try:
-        results = evaluate(args.policies, args.configs, args.paper_episodes, args.random_episodes, args.tasks)
+        results = evaluate(args.policies, args.configs, args.paper_episodes, args.random_episodes, args.tasks, args.split)
     except USER_ERRORS as exc:
         print(f"tmav evaluate: {exc}", file=sys.stderr)
         return 2
@@ -266,6 +279,8 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                     help="held-out random winds of the hover task, and episodes of each other task")
     ap.add_argument("--tasks", nargs="+", choices=TASK_NAMES,
                     help="default: all; hover is the default episode (the paper's cases and the random winds)")
+    ap.add_argument("--split", choices=list(SEED_BLOCKS), default="test",
+                    help="seed blocks: test (default; what is reported) or validation (to choose among trained policies)")
     ap.add_argument("--out", default="out/evaluate")
     ap.add_argument("--json", action="store_true")
 

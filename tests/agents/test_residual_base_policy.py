@@ -51,3 +51,23 @@ def test_a_residual_on_paper_iff_is_saved_and_evaluated(iff_policy):
     assert len(policy.record["obs_names"]) == 27
     rows = evaluate([str(iff_policy)], ["tethered"], random_episodes=2, tasks=["wind_rejection"])
     assert rows[0]["task"] == "wind_rejection" and rows[0]["episodes"] == 2 and np.isfinite(rows[0]["rms_mean"])
+
+
+class PaperTrainedOnATask(PaperPolicy):
+    """The paper's law carrying the env keywords of a policy trained on the wind-rejection task."""
+
+    env_kwargs = {"action_mode": "residual", **TASKS["wind_rejection"]}
+
+
+def test_a_policy_trained_on_a_task_plays_each_task_s_own_episodes():
+    hover = {"wind": "random", "episode_seconds": 1.0}
+    ref = play_episodes(PaperPolicy(), "tethered", hover, TASK_SEED, 2)
+    got = play_episodes(PaperTrainedOnATask(), "tethered", hover, TASK_SEED, 2)
+    assert np.array_equal(got.rms, ref.rms)  # the default offset start at (0, 0, 10), not the task's
+
+
+def test_the_validation_split_uses_other_seeds():
+    kw = {"policies": ["paper"], "configs": ["tethered"], "paper_episodes": 1, "random_episodes": 1,
+          "tasks": ["wind_rejection"]}
+    test, validation = evaluate(**kw), evaluate(**kw, split="validation")
+    assert test[0]["rms_mean"] != validation[0]["rms_mean"]
