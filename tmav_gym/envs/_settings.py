@@ -8,6 +8,7 @@ the same seed draw the same numbers.
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 from dataclasses import dataclass, field
@@ -35,6 +36,8 @@ DEFAULTS: dict[str, Any] = {
     "integrator": None,  # None: from the config ("fixed")
     "action_mode": "direct",
     "residual_scale": 5.0,
+    "residual_base": "paper",
+    "observe_integral": False,
     "target": (0.0, 0.0, 10.0),
     "target_range": None,  # None: every episode's target is ``target``
     "wind": "random",
@@ -54,6 +57,9 @@ DEFAULTS: dict[str, Any] = {
     "error_reward": "rms",
     "termination_penalty": "auto",
 }
+
+# What ``action_mode="residual"`` adds the action to (``residual_base``).
+RESIDUAL_BASES = ("paper", "paper+I+FF")
 
 # Default standard deviations of ``sensor_noise=True`` (per observation entry).
 SENSOR_NOISE_DEFAULTS = {
@@ -76,6 +82,7 @@ OBS_VELOCITY_MAX = 50.0  # m/s
 OBS_OMEGA_MAX = 50.0  # rad/s
 OBS_FORCE_MAX = 1000.0  # N
 OBS_WIND_MAX = 50.0  # m/s
+INTEGRAL_MAX = 2.0  # m s, paper+I+FF's integrator clamp (IntegralFeedforwardController's integral_limit)
 
 
 def _err(key: str, msg: str) -> ValueError:
@@ -191,6 +198,7 @@ class Settings:
     target_range: tuple[float, float, float] | None  # (height low, height high, radius), m
     wind_spec: Any
     action_mode: str
+    residual_base: str  # "paper" | "paper+I+FF" (residual mode)
     start: str
     start_position_noise: np.ndarray
     start_velocity_noise: np.ndarray
@@ -199,9 +207,33 @@ class Settings:
     noise_std: np.ndarray
     noise_on: bool
     obs_names: list[str] = field(default_factory=list)
+    # bounds of the entries appended outside the kernels (observe_integral), after obs_high's
+    extra_high: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def space_high(self) -> np.ndarray:
+        """Bounds of the whole observation (the kernels' entries, then the appended ones)."""
+        return np.concatenate([self.obs_high, self.extra_high])
+
+    @property
+    def base_in_python(self) -> bool:
+        """True when the residual's base is computed outside the kernels (paper+I+FF from the
+        observation), which then run in direct mode on ``e_direct``."""
+        return self.action_mode == "residual" and self.residual_base != "paper"
+
+    @property
+    def action_obs_index(self) -> int:
+        return self.obs_names.index("previous action 0")
+
+    @functools.cached_property
+    def e_direct(self) -> np.ndarray:
+        e = self.e.copy()
+        e[K.E_MODE] = K.MODE_DIRECT
+        return e
 
     @property
     def obs_dim(self) -> int:
+        """Entries the kernels write (the observation without the appended ones)."""
         return int(self.obs_high.shape[0])
 
     @property
@@ -275,6 +307,14 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
     target = _vec3("target", kw["target"])
     mode = _choice("action_mode", kw["action_mode"], ("direct", "residual"))
     residual_scale = _number("residual_scale", kw["residual_scale"], non_negative=True)
+    residual_base = _choice("residual_base", kw["residual_base"], RESIDUAL_BASES)
+    if residual_base != "paper" and mode != "residual":
+        raise _err("residual_base", f"= {residual_base!r} is the base of action_mode='residual'; the env has "
+                                    f"action_mode={mode!r}")
+    observe_integral = _bool("observe_integral", kw["observe_integral"])
+    if observe_integral and residual_base != "paper+I+FF":
+        raise _err("observe_integral", "= True observes paper+I+FF's integrator: it needs action_mode='residual' "
+                                       f"and residual_base='paper+I+FF', the env has {mode!r} / {residual_base!r}")
     try:
         wind_spec = make_wind(kw["wind"], kw["turbulence"])
     except ValueError as exc:
@@ -334,6 +374,11 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
     add("action", [f"previous action {k}" for k in range(3)], 1.0)
     if observe_wind:
         add("wind", [f"wind velocity {a} (m/s)" for a in "xyz"], OBS_WIND_MAX)
+    n_kernel = len(names)
+    if observe_integral:  # appended by the env, after the kernels' entries
+        add("integral", [f"paper+I+FF integral of position error {a} (m s)" for a in "xyz"], INTEGRAL_MAX)
+    extra_high = np.array(high[n_kernel:])
+    del high[n_kernel:], groups[n_kernel:]
 
     sn = kw["sensor_noise"]
     if sn is None or sn is False:
@@ -386,6 +431,7 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
         target_range=target_range,
         wind_spec=wind_spec,
         action_mode=mode,
+        residual_base=residual_base,
         start=start,
         start_position_noise=pos_noise,
         start_velocity_noise=vel_noise,
@@ -394,6 +440,7 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
         noise_std=noise_std,
         noise_on=noise_on,
         obs_names=names,
+        extra_high=extra_high,
     )
 
 
