@@ -32,7 +32,7 @@ from tmav_gym.config import ConfigError
 
 POLICY_FILES = ("model.zip", "vecnormalize.pkl", "record.json")
 # paper+I+FF with its gains re-tuned on the validation seeds of TetheredWindRejection-v0
-# (``python -m agents.classical_headroom``: the best of a grid over M_p, t_p and the integral pole)
+# (``python -m benchmarks.tethered_headroom``: the best of a grid over M_p, t_p and the integral pole)
 TUNED_IFF = "paper+I+FF-tuned"
 TUNED_IFF_GAINS = {"overshoot": 0.02, "peak_time_s": 1.4, "integral_pole_ratio": 0.25}
 TRAIN_EXTRA = "pip install 'tmav-gym[train]'"

@@ -1,6 +1,6 @@
 """How far a classical controller gets on the wind tasks: the headroom a learned policy has over paper+I+FF.
 
-    python -m agents.classical_headroom [--episodes 100] [--task wind_rejection]
+    python -m benchmarks.tethered_headroom [--episodes 100] [--task wind_rejection]
 
 1. paper+I+FF's gains re-tuned on the VALIDATION seeds (``train_ppo.VALIDATION_SEED``) of the
    tethered task: the design targets of its pole pair (overshoot M_p, peak time t_p) and its
