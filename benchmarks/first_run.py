@@ -5,7 +5,9 @@
 In a new process with an empty ``NUMBA_CACHE_DIR`` (so numba compiles every kernel it needs, as on
 a fresh install): ``import tmav_gym``, ``gymnasium.make`` + reset + one step, then
 ``gymnasium.make_vec(..., num_envs=64)`` + reset + one step; then the same again in a second
-process on the cache the first one wrote. Prints the wall time of each part.
+process on the cache the first one wrote. Prints the wall time of each part, and the process's CPU
+time ("cpu"): compiling runs on one thread, so on a machine busy with other work the CPU time is
+close to what the wall time would be on a quiet one.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ vec = gym.make_vec("TetheredHover-v0", num_envs=64, vectorization_mode="vector_e
 vec.reset(seed=0); vec.step(np.zeros((64, 3)))
 t_vec = time.perf_counter()
 print(json.dumps({"import": t_import - t0, "single env": t_single - t_import, "64 envs": t_vec - t_single,
-                  "total": t_vec - t0}))
+                  "total": t_vec - t0, "cpu": time.process_time()}))
 """
 
 

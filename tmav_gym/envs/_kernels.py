@@ -2,8 +2,8 @@
 
 Every function here is a pure function of arrays. A step is ``step_block``: ``prepare_one`` per env,
 the physics of a block of envs as lanes of one ``sim.advance_block`` call (``physics.lanes``), then
-``observe_one`` per env. The batch runs its blocks in one parallel region per step (``step_batch``,
-so the observation runs on all cores too); the single env is a block of one (``step``). A lane's
+``observe_one`` per env. The batch runs its blocks on several threads (``step_batch``: the compiled
+block releases the GIL); the single env is a block of one (``step``). A lane's
 result does not depend on the block it sits in (``physics.lanes`` keeps the compiler from mixing
 lanes' arithmetic; a test checks it), so env ``i`` of a batch is the single env bit for bit, and
 the number of threads changes no result.
@@ -14,9 +14,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .. import sim
+from ._threads import run_blocks
 from ..control.saturated import saturate_thrust_vector
 from ..physics.params import C_F_MAX, C_F_MIN, C_PHI_MAX
 from ..physics.params import S_OMEGA, S_POS, S_QUAT, S_VEL
@@ -277,8 +278,8 @@ def observe_batch(states, prev_states, times, p, c, winds, gusts, n, targets, ac
     ``prev_states``. ``noise`` is (N, steps + 1, d) (or (N, 1, d) when noise is off), ``noise_row``
     (N,) picks each env's row.
 
-    Serial: the step itself runs it per env inside ``step_batch``'s parallel region; this is for
-    resets and the guarded rare path."""
+    Serial: the step itself runs it per env inside each block of ``step_batch``; this is for resets
+    and the guarded rare path."""
     n_env = states.shape[0]
     d = obs_high.shape[0]
     obs = np.empty((n_env, d), dtype=np.float32)
@@ -341,7 +342,7 @@ def baseline_actions_from_obs(obs, targets, c, e, att_matrix):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def step_block(lo, hi, actions, states, times, times1, h, n_substeps, p, c, winds, gusts, n, integrator,
                accurate_substeps, targets, e, prev_actions, noise, noise_row, noise_std, obs_high, armed, remaining,
                new, a, cmd, obs, rec, nodes):
@@ -378,19 +379,19 @@ def step(action, state, t, t1, h, n_substeps, p, c, wind, gusts, n, integrator, 
     for j in range(3):
         if action[j] != action[j]:
             return False, new[0], a[0], cmd[0], obs[0], rec[0], nodes[0]
-    step_block(0, 1, action.reshape(1, 3), state.reshape(1, m), np.full(1, t), np.full(1, t1), h, n_substeps, p, c,
+    # plain ints, not the literals 0 and 1: one compilation of step_block serves this and step_batch
+    step_block(np.int64(0), np.int64(1), action.reshape(1, 3), state.reshape(1, m), np.full(1, t), np.full(1, t1), h, n_substeps, p, c,
                wind.reshape(1, wind.shape[0]), gusts.reshape(1, gusts.shape[0], 3), n, integrator, accurate_substeps,
                target.reshape(1, 3), e, prev_action.reshape(1, 3), noise.reshape(1, 1, d), np.zeros(1, dtype=np.int64),
                noise_std, obs_high, np.full(1, armed), np.full(1, remaining), new, a, cmd, obs, rec, nodes)
     return True, new[0], a[0], cmd[0], obs[0], rec[0], nodes[0]
 
 
-@njit(cache=True, parallel=True)
 def step_batch(actions, states, times, times1, h, n_substeps, p, c, winds, gusts, n, integrator, accurate_substeps,
                targets, e, prev_actions, noise, noise_row, noise_std, obs_high, armed, remaining, n_threads):
-    """``step_block`` for N envs, the blocks of ``sim.n_blocks`` in parallel (one parallel region per
-    step, so the observation runs on all cores too). Arrays as in ``observe_batch``; returns (new
-    states, clipped actions, commands, obs, records, nodes)."""
+    """``step_block`` for N envs, the blocks of ``sim.n_blocks`` run on up to ``n_threads`` threads
+    (``_threads.run_blocks``: the compiled block releases the GIL). Arrays as in ``observe_batch``;
+    returns (new states, clipped actions, commands, obs, records, nodes)."""
     n_env = states.shape[0]
     new = np.empty_like(states)
     a = np.empty((n_env, 3))
@@ -398,9 +399,7 @@ def step_batch(actions, states, times, times1, h, n_substeps, p, c, winds, gusts
     obs = np.empty((n_env, obs_high.shape[0]), dtype=np.float32)
     rec = np.empty((n_env, N_REC))
     nodes = np.empty((n_env, n, 3))
-    nb = sim.n_blocks(n_env, n_threads)
-    for bi in prange(nb):
-        step_block(bi * n_env // nb, (bi + 1) * n_env // nb, actions, states, times, times1, h, n_substeps, p, c, winds,
-                   gusts, n, integrator, accurate_substeps, targets, e, prev_actions, noise, noise_row, noise_std,
-                   obs_high, armed, remaining, new, a, cmd, obs, rec, nodes)
+    run_blocks(step_block, n_env, n_threads, actions, states, times, times1, h, n_substeps, p, c, winds, gusts, n,
+               integrator, accurate_substeps, targets, e, prev_actions, noise, noise_row, noise_std, obs_high, armed,
+               remaining, new, a, cmd, obs, rec, nodes)
     return new, a, cmd, obs, rec, nodes

@@ -1,27 +1,31 @@
-"""On how many numba threads a batch's step runs: one, or all of them, whichever has lately been
-faster for that batch.
+"""How a batch's step runs on several cores: its blocks of lanes on a pool of threads
+(``run_blocks``), on one thread or on ``numba.get_num_threads()`` of them, whichever has lately
+been faster for that batch (``ThreadChoice``).
 
-A parallel region ends when every thread of its team has arrived, even threads with no block to
-run, and numba's OpenMP threads spin while they wait. On a machine whose cores are taken, a
-spinning thread uses up its time slice and is preempted, and the step then waits for its next
-one: 1-20 ms per step at any batch size (a 1-env step computes in 0.05 ms). On a quiet machine
-the threads share a large batch's blocks (about twice the speed on two cores). Neither the batch
-size nor the thread count says which case holds, so the step is timed in both modes, the faster
-kept and the other tried again now and then. ``OMP_WAIT_POLICY=PASSIVE`` also avoids the waits
-but acts on the whole process and only if set before the OpenMP library loads: not set here.
-Results do not depend on the choice: the blocks of lanes are independent (``sim.n_blocks``).
+Why threads of our own, not a numba ``prange``: a compiled block releases the GIL, so plain threads
+share the blocks with nothing compiled for them, whereas a ``parallel=True`` kernel is compiled (and
+LLVM re-optimises all the code it calls) once more on a new user's first run, about a quarter of
+that first run. Why the choice: handing a block to another thread costs tens of microseconds, and
+on a machine whose cores are taken the other thread may wait for its time slice; on a quiet
+machine the threads share a large batch's blocks (about twice the speed on two cores). Neither
+the batch size nor the thread count says which case holds, so the step is timed in both modes, the
+faster kept and the other tried again now and then. Results do not depend on the choice or the
+split: the blocks of lanes are independent (``sim.n_blocks``).
 """
 
 from __future__ import annotations
 
+import itertools
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor, wait
 from typing import Any, Callable
 
 import numba
 
 from .. import sim
 
-__all__ = ["ThreadChoice"]
+__all__ = ["ThreadChoice", "run_blocks"]
 
 WEIGHT = 0.25  # of a new timing in a mode's running mean: a few steps follow a change of load
 # the other mode is tried once the kept one has run 1 / TRY_SHARE times the other's mean, so that
@@ -70,3 +74,42 @@ def _serial(kernel, args, threads):
         return kernel(*args, 1)
     finally:
         numba.set_num_threads(threads)
+
+
+_pool: ThreadPoolExecutor | None = None
+
+
+def _threads_pool() -> ThreadPoolExecutor:
+    global _pool
+    if _pool is None:  # created on first use: a process that never batches starts no thread
+        _pool = ThreadPoolExecutor(max_workers=max((os.cpu_count() or 1) - 1, 1), thread_name_prefix="tmav-block")
+    return _pool
+
+
+def run_blocks(block: Callable[..., Any], n_env: int, n_threads: int, *args: Any) -> None:
+    """``block(lo, hi, *args)`` for the blocks of a batch of ``n_env`` (``sim.n_blocks``), on the calling
+    thread and up to ``min(n_threads, numba.get_num_threads()) - 1`` pool threads, each taking the next
+    block not yet taken. ``block`` writes disjoint rows of its outputs. An exception in any block is
+    raised here once every block has finished (so no thread still writes when the caller recovers)."""
+    nb = sim.n_blocks(n_env, n_threads)
+    team = min(n_threads, numba.get_num_threads(), nb)
+    if team <= 1:
+        for bi in range(nb):
+            block(bi * n_env // nb, (bi + 1) * n_env // nb, *args)
+        return
+    taken = itertools.count()  # next() on it is atomic under the GIL
+
+    def take_blocks() -> None:
+        for bi in taken:
+            if bi >= nb:
+                return
+            block(bi * n_env // nb, (bi + 1) * n_env // nb, *args)
+
+    pool = _threads_pool()
+    helpers = [pool.submit(take_blocks) for _ in range(team - 1)]
+    try:
+        take_blocks()
+    finally:
+        wait(helpers)
+    for f in helpers:
+        f.result()  # re-raises a block's exception

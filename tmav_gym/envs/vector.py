@@ -1,8 +1,9 @@
 """Batched hover envs: N environments as arrays, advanced by one ``_kernels.step_batch`` call.
 
 :class:`HoverBatch` is the engine (no Gymnasium or SB3 API): per-env arrays, per-env
-``np.random.Generator`` seeded like a single env, and the step as one compiled, parallel call
-(``step_batch``: prepare -> physics -> observe per env), with no Python loop over envs in a step.
+``np.random.Generator`` seeded like a single env, and the step as one call over blocks of envs
+(``step_batch``: prepare -> physics -> observe per env, each block compiled, the blocks on several
+threads), with no Python loop over envs in a step.
 Resets (sampling wind, target, start and noise) loop in Python over the envs being reset; they are rare
 (once per episode per env).
 
