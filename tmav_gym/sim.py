@@ -66,12 +66,12 @@ def advance(state, thrust_cmd, t, h, n_substeps, p, c, wind, gusts, n, integrato
     return out[0]
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _body_z_vertical(state):
     return _rotation9(state[S_QUAT], state[S_QUAT + 1], state[S_QUAT + 2], state[S_QUAT + 3])[8]
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _baseline_command3(state, target, c):
     """``baseline_command`` as a 3-tuple."""
     return _saturated_thrust_vector3(state[S_POS], state[S_POS + 1], state[S_POS + 2], state[S_VEL],

@@ -33,7 +33,7 @@ from ..physics.params import (
 from ..physics.vehicle import _allocated_wrench4, _rotation9, quaternion_from_matrix
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _desired_attitude9(f0, f1, f2, yaw):
     """``desired_attitude`` of the thrust vector (f0, f1, f2) as a row-major 9-tuple (no allocation)."""
     f = math.sqrt(f0 ** 2 + f1 ** 2 + f2 ** 2)
@@ -68,7 +68,7 @@ def desired_attitude(thrust_vector, yaw):
     return R
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def geometric_wrench4(q0, q1, q2, q3, w0, w1, w2, f_cmd, Rd, p):
     """The geometric loop on scalars: attitude q, body rate omega, the command's thrust f_cmd (N) and
     desired attitude ``Rd`` (a 9-tuple from ``_desired_attitude9``) -> the allocated wrench
@@ -99,7 +99,7 @@ def ideal_attitude_into(state, t0, t1, t2, p):
     return math.sqrt(t0 ** 2 + t1 ** 2 + t2 ** 2)
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _attitude_wrench4(state, thrust_vector, p):
     """``attitude_wrench`` as a 4-tuple (f, tau_1, tau_2, tau_3), without allocating in the usual mode."""
     t0, t1, t2 = thrust_vector[0], thrust_vector[1], thrust_vector[2]

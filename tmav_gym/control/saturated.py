@@ -27,7 +27,7 @@ from ..physics.params import (
 MIN_V3 = 0.1
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _saturated_thrust_vector3(x0, x1, x2, u0, u1, u2, v3, target, c):
     """``saturated_thrust_vector`` on scalar position x and velocity u, as a 3-tuple."""
     m, g = c[C_MASS], c[C_GRAVITY]
@@ -61,7 +61,7 @@ def saturated_thrust_vector(position, velocity, v3, target, c):
     return out
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _saturate3(t0, t1, t2, c):
     """``saturate_thrust_vector`` on scalars, as a 3-tuple."""
     f = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)

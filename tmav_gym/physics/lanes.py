@@ -39,7 +39,9 @@ fixed at one. These are the same expressions in the same order, so every width g
 The small helpers here and in ``tether``, ``vehicle``, ``wind`` and ``control`` are
 ``forceinline=True``: numba types each once, LLVM inlines it at every call. numba's own
 ``inline="always"`` re-types the helper's code at every call site, which made a new user's first
-compile of the step much longer for the same machine code.
+compile of the step much longer for the same machine code. Compiled on their own, they need
+``error_model="numpy"`` too: with numba's default a division carries a ZeroDivisionError branch,
+which keeps LLVM from vectorising the lane loops they are inlined into (a third slower batch).
 
 The kernels are compiled with ``error_model="numpy"``: a division by zero gives inf or nan (which
 the envs flag as a non-finite state) instead of raising. Without the raise paths numba can prune
@@ -95,19 +97,19 @@ def _n_lanes_compiled(width):
     return lambda width: width
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _block_pos(b, nf):
     """Index in the state vector of translational block b's position (interior nodes, then the vehicle)."""
     return S_NODES + 3 * b if b < nf else S_POS
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _block_vel(b, nf):
     """Index in the state vector of translational block b's velocity."""
     return S_NODES + 3 * nf + 3 * b if b < nf else S_VEL
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _inv9(a00, a01, a02, a10, a11, a12, a20, a21, a22):
     """Inverse of the 3x3 matrix a (row-major scalars) by cofactors, as a row-major 9-tuple."""
     c00 = a11 * a22 - a12 * a21
@@ -128,7 +130,7 @@ def _inv9(a00, a01, a02, a10, a11, a12, a20, a21, a22):
     )
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _mm9(a, b):
     """a b for 3x3 blocks held as row-major 9-tuples."""
     return (
@@ -365,14 +367,14 @@ def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, 
             _store9_lane(kv, e, 0, l, bv)
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _load9(a, b, r, l):
     """Rows r..r+8 of block b, lane l, of a (nb, rows, W) stack as a row-major 9-tuple."""
     return (a[b, r, l], a[b, r + 1, l], a[b, r + 2, l], a[b, r + 3, l], a[b, r + 4, l], a[b, r + 5, l],
             a[b, r + 6, l], a[b, r + 7, l], a[b, r + 8, l])
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _store9_lane(out, b, r, l, v):
     """out[b, r:r+9, l] = the 9-tuple v (written out: a tuple indexed by a loop variable is slow in numba)."""
     out[b, r, l], out[b, r + 1, l], out[b, r + 2, l] = v[0], v[1], v[2]
@@ -380,7 +382,7 @@ def _store9_lane(out, b, r, l, v):
     out[b, r + 6, l], out[b, r + 7, l], out[b, r + 8, l] = v[6], v[7], v[8]
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _at(row, l, width):
     """Flat index of (row, lane l) in a C-ordered (rows, W) array of compile-time width ``len(width)``.
     Unsigned, so numba adds no negative-index wrap-around: that select would hide the affine address
@@ -388,7 +390,7 @@ def _at(row, l, width):
     return np.uint64(row * len(width) + l)
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _load9_flat(a, row, l, width):
     """Rows row..row+8, lane l, of a flat (rows, W) array as a 9-tuple (``_load9`` at a fixed width)."""
     return (a[_at(row, l, width)], a[_at(row + 1, l, width)], a[_at(row + 2, l, width)], a[_at(row + 3, l, width)],
@@ -396,7 +398,7 @@ def _load9_flat(a, row, l, width):
             a[_at(row + 7, l, width)], a[_at(row + 8, l, width)])
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _store9_flat(a, row, l, v, width):
     """``_store9_lane`` at a fixed width, into a flat (rows, W) array."""
     a[_at(row, l, width)], a[_at(row + 1, l, width)], a[_at(row + 2, l, width)] = v[0], v[1], v[2]
@@ -404,7 +406,7 @@ def _store9_flat(a, row, l, v, width):
     a[_at(row + 6, l, width)], a[_at(row + 7, l, width)], a[_at(row + 8, l, width)] = v[6], v[7], v[8]
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _pivot_block(blk, nxt, mb, piv_above, first):
     """Block Thomas elimination of one block: element b's stiffness ``blk`` and element b + 1's
     ``nxt`` (blocks -gh Kv - gh^2 Kx), the node mass mb and the pivot inverse of the block above.
@@ -424,7 +426,7 @@ def _pivot_block(blk, nxt, mb, piv_above, first):
     return o, mu, piv
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _stiffness9(x, v, gh, gh2):
     """An element's block -gh Kv - gh^2 Kx of S = M - gh Kv - gh^2 Kx, from its 9-tuples Kx, Kv."""
     return (-gh * v[0] - gh2 * x[0], -gh * v[1] - gh2 * x[1], -gh * v[2] - gh2 * x[2],
@@ -455,7 +457,7 @@ def _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo):
             _store9_lane(factors, b, F_PIV, l, piv)
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _factor_row_fixed(kx, kv, factors, b, mb, gh, gh2, first, width):
     for l in range(len(width)):
         o, mu, piv = _pivot_block(
@@ -502,7 +504,7 @@ def _factorise_all_compiled(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, wi
     return run_time
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _kx_coupling_lane(kx, e, gh, R, nf, l):
     """gh Kx_e (rx_e - rx_{e-1}) for element e of lane l (the anchor's rx is zero; e may be the zero
     element), R a state-layout derivative."""
@@ -520,7 +522,7 @@ def _kx_coupling_lane(kx, e, gh, R, nf, l):
             gh * (kx[e, 6, l] * d0 + kx[e, 7, l] * d1 + kx[e, 8, l] * d2))
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _forward_rows(mb, Rv, c, c2, p, mult):
     """Forward sweep of one block: mb R_v + couplings, minus the multiplier times block b - 1's result."""
     v0 = mb * Rv[0] + c[0] - c2[0]
@@ -532,7 +534,7 @@ def _forward_rows(mb, Rv, c, c2, p, mult):
     return v0, v1, v2
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _backward_rows(k, x, off, piv):
     """Back substitution of one block: pivot inverse times (k - off-diagonal of block b + 1 times x)."""
     a0 = k[0] - (off[0] * x[0] + off[1] * x[1] + off[2] * x[2])
@@ -591,13 +593,13 @@ def _solve_lanes(kx, factors, m_node, m_vehicle, gh, R, K, n, todo):
 # constant, so LLVM sees the distances between them.
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _sb_pos(j):
     """Row of node j's position in the solve buffer (its velocity: 3 rows on)."""
     return 6 * j
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _coupling_fixed(kx, e, gh, sb, l, width):
     """``_kx_coupling_lane`` in the solve buffer: gh Kx_e (r_{e+1} - r_e), node 0 the anchor."""
     x = _load9_flat(kx, 9 * e, l, width)
@@ -610,7 +612,7 @@ def _coupling_fixed(kx, e, gh, sb, l, width):
             gh * (x[6] * d0 + x[7] * d1 + x[8] * d2))
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _forward_fixed(kx, factors, mb, gh, sb, b, first, width):
     iv = _sb_pos(b + 1) + 3
     for l in range(len(width)):
@@ -623,7 +625,7 @@ def _forward_fixed(kx, factors, mb, gh, sb, b, first, width):
         sb[_at(iv, l, width)], sb[_at(iv + 1, l, width)], sb[_at(iv + 2, l, width)] = v
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _backward_fixed(factors, gh, sb, b, last, width):
     ip = _sb_pos(b + 1)
     iv = ip + 3

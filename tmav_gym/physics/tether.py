@@ -50,7 +50,7 @@ TetherConstants = namedtuple("TetherConstants", (
 ))
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def tether_constants(n_nodes, p):
     """The ``TetherConstants`` of a tether of ``n_nodes`` nodes and the parameter vector p."""
     l_u = p[P_TETHER_LENGTH] / (n_nodes - 1)
@@ -76,13 +76,13 @@ def tether_arrays(state, n):
     return nodes, vel
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def loading_normal(c, s):
     """f_p(theta) of Buckham / Driscoll-Nahon from cos(theta), sin(theta); f_p(0)=0, f_p(pi/2)=1."""
     return 0.5 - 0.1 * c + 0.1 * s - 0.4 * (c * c - s * s) - 0.011 * (2.0 * s * c)
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def loading_tangential(theta):
     """f_q(theta), theta in [0, pi/2]; f_q(0) = 0.0201, f_q(pi/2) ~ 0."""
     t = theta
@@ -114,7 +114,7 @@ def element_geometry(nodes, node_vel):
     return axis, length, rate
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def axial_force(length, rate, l_u, ea, d, tension_only):
     """Eqs 8-10 for one element: EA eps + d l_dot (N, positive pulls its ends together); 0 when slack."""
     strain = (length - l_u) / l_u
@@ -144,7 +144,7 @@ _ATAN_Q = (2.485846490142306297962e1, 1.650270098316988542046e2, 4.3288106049129
            4.853903996359136964868e2, 1.945506571482613964425e2)
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def atan2_nonneg(y, x):
     """atan2(y, x) for y, x >= 0 (rad, in [0, pi/2]; 0 at the origin), branch-free so that it vectorises."""
     small = min(x, y)
@@ -161,7 +161,7 @@ def atan2_nonneg(y, x):
     return 0.5 * math.pi - a if y > x else a
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def drag_on_element(u0, u1, u2, t0, t1, t2, k):
     """Eqs 11-13 for one element: drag (N, world) from the air velocity u relative to its midpoint.
 
@@ -186,7 +186,7 @@ def drag_on_element(u0, u1, u2, t0, t1, t2, k):
     return kn * n0 + kt * t0, kn * n1 + kt * t1, kn * n2 + kt * t2
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def element_axial(d0, d1, d2, w0, w1, w2, l_u, ea, d, tension_only):
     """Eqs 8-10 for one element from its span d = x_b - x_a and its end velocity difference
     w = v_b - v_a: (unit axis t (3), stretched length, elongation rate, axial force)."""
@@ -199,7 +199,7 @@ def element_axial(d0, d1, d2, w0, w1, w2, l_u, ea, d, tension_only):
     return t0, t1, t2, ls, lr, axial_force(ls, lr, l_u, ea, d, tension_only)
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def element_end_forces(t0, t1, t2, T, u0, u1, u2, kd, half_weight):
     """Eqs 11-13 and 16 for one element of unit axis t and axial force T, with the air velocity u
     relative to its midpoint: (force on node a (3), force on node b (3)). Eq 16: +T t on node a,
@@ -209,7 +209,7 @@ def element_end_forces(t0, t1, t2, T, u0, u1, u2, kd, half_weight):
             -T * t0 + 0.5 * D0, -T * t1 + 0.5 * D1, -T * t2 + 0.5 * D2 - half_weight)
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def element_jacobian9(active, l, t0, t1, t2, w0, w1, w2, lr, tension, l_u, ea, d):
     """Exact Jacobian blocks of the axial force (eqs 8-10) of one element on its far node, as row-major
     9-tuples (Kx, Kv): length l, unit axis t, relative end velocity w = v_b - v_a, elongation rate lr,

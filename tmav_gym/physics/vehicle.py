@@ -27,7 +27,7 @@ from .params import (
 N_ROTORS = 8
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _rotation9(w, x, y, z):
     """Body -> world rotation matrix of a unit quaternion as a row-major 9-tuple (no allocation)."""
     return (
@@ -88,7 +88,7 @@ def quaternion_from_matrix(R):
     return q
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _quaternion_rate4(w, x, y, z, p, r_, s):
     """Eqs 1-3 on scalars: q_dot = Omega(omega) q as a 4-tuple."""
     return (
@@ -109,7 +109,7 @@ def quaternion_rate(q, omega):
     return dq
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _angular_acceleration3(w0, w1, w2, tau0, tau1, tau2, p):
     """Eqs 4-5 on scalars: I omega_dot = tau - omega x (I omega), diagonal inertia; a 3-tuple."""
     i1, i2, i3 = p[P_I1], p[P_I2], p[P_I3]
@@ -131,7 +131,7 @@ def angular_acceleration(omega, torque, p):
     return out
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _frame_drag3(vx, vy, vz, wx, wy, wz, p):
     """Eq 7 on scalars (velocity v, wind w): the frame drag as a 3-tuple (N, world)."""
     u0 = wx - vx
@@ -176,13 +176,13 @@ def allocation_matrix(p):
     return A
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _rotor_offset(i, tau0, tau1, tau2, arm, k_tau):
     """Rotor i's share of the torques in the minimum-norm allocation (N)."""
     return (ROTOR_SIN[i] * tau0 - ROTOR_COS[i] * tau1) / (4.0 * arm) + ROTOR_SPIN[i] * tau2 / (8.0 * k_tau)
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _rotor_collective(thrust, tau0, tau1, tau2, p):
     """The collective per-rotor thrust c of ``rotor_thrusts_for`` (rotor i then gets clip(d_i + c))."""
     arm, k_tau = p[P_ARM], p[P_YAW_COEF]
@@ -201,7 +201,7 @@ def _rotor_collective(thrust, tau0, tau1, tau2, p):
     return c
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _rotor_thrust(i, c, tau0, tau1, tau2, p):
     """Rotor i's thrust (N) for collective c, within [rotor_min, rotor_max]."""
     d = _rotor_offset(i, tau0, tau1, tau2, p[P_ARM], p[P_YAW_COEF])
@@ -224,7 +224,7 @@ def rotor_thrusts_for(thrust, torque, p):
     return out
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _wrench_add(i, thrust_i, w0, w1, w2, w3, arm, k_tau):
     """[f, tau_1, tau_2, tau_3] plus rotor i's contribution at thrust ``thrust_i``."""
     return (
@@ -235,7 +235,7 @@ def _wrench_add(i, thrust_i, w0, w1, w2, w3, arm, k_tau):
     )
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _allocated_wrench4(thrust, tau0, tau1, tau2, p):
     """``wrench_from_rotors(rotor_thrusts_for(...))`` as a 4-tuple, without the rotor array."""
     arm, k_tau = p[P_ARM], p[P_YAW_COEF]

@@ -24,7 +24,7 @@ from .params import (
 )
 
 
-@njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _wind_velocity3(t, wind, gusts):
     """``wind_velocity`` as a 3-tuple (no allocation)."""
     s = wind[W_AMPLITUDE] * math.sin(2.0 * math.pi * wind[W_FREQUENCY] * t + wind[W_PHASE])
