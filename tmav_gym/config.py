@@ -1,8 +1,22 @@
-"""Typed parameters with SI units: vehicle (Table 1), tether (Table 2), controller (Sections 3-4),
-attitude loop, wind and simulation, with loading from TOML files in ``configs/`` and validation.
+"""The one typed configuration layer: simulator, env, wind and training parameters, with SI units.
 
-Every value the paper gives is its default. Values it does not give say where they come from.
-A bad key, type or value raises ``ConfigError`` naming the key.
+Simulator: vehicle (Table 1), tether (Table 2), controller (Sections 3-4), attitude loop and
+simulation step. Every value the paper gives is its default; values it does not give say where
+they come from. The env keywords (``envs._settings.EnvParams``), the wind specs (``envs.wind``)
+and the training tables (``agents.train_ppo``) are declared with the same field rules and read by
+the same :func:`build` and :func:`load_toml`.
+
+Why stdlib dataclasses and not pydantic: the simulator parameters were already frozen dataclasses
+that compare, hash and ``dataclasses.replace`` as callers expect; the rules needed (bounds, choices,
+3-vectors, (low, high) spans, nested tables, error paths) fit in one small reader below; and the
+package keeps no runtime dependency beyond numpy, numba and gymnasium.
+
+A table is a frozen dataclass deriving from :class:`Section`; each field declares its rule with
+:func:`number`, :func:`integer`, :func:`flag`, :func:`choice`, :func:`text`, :func:`vector`,
+:func:`span`, :func:`table` or :func:`custom`. Defaults are built per instance (a list default
+comes from a factory). A bad key or value raises :class:`ConfigError` whose message is the key's
+full path and the reason, e.g. ``tether.young_modulus: must be > 0, got -1`` or
+``configs/x.toml: ppo.batch_sise: unknown key; known: ...``.
 """
 
 from __future__ import annotations
@@ -10,7 +24,8 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
-from dataclasses import dataclass, field, fields
+from collections.abc import Callable, Mapping
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -26,51 +41,300 @@ else:  # pragma: no cover
 
 
 class ConfigError(ValueError):
-    """A configuration key, type or value that cannot be used; the message names the key."""
+    """A configuration key or value that cannot be used.
+
+    ``path`` is the key's place (``tether.n_nodes``, ``vehicle.inertia[1]``, ``env.wind.amplitude``),
+    ``source`` the file it came from (or None), ``reason`` what is wrong; the message joins them.
+    """
+
+    def __init__(self, reason: str, path: str = "", source: str | None = None):
+        self.reason, self.path, self.source = reason, path, source
+        super().__init__(": ".join(part for part in (source, path, reason) if part))
+
+    def within(self, key: str) -> "ConfigError":
+        """The same error seen from the table that holds ``key``: ``key`` is put before the path."""
+        sep = "" if not self.path or self.path.startswith("[") else "."
+        return ConfigError(self.reason, f"{key}{sep}{self.path}", self.source)
+
+    def in_file(self, source: str | Path) -> "ConfigError":
+        """The same error naming the file it came from (the innermost file, if one is named already)."""
+        return self if self.source else ConfigError(self.reason, self.path, str(source))
+
+    def __reduce__(self):  # pickles through the three parts (vector envs send errors across processes)
+        return ConfigError, (self.reason, self.path, self.source)
 
 
-def _positive(name: str, value: float) -> None:
-    if not value > 0.0 or not math.isfinite(value):
-        raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
+# ---- field rules ---------------------------------------------------------------------------------
 
-
-def _non_negative(name: str, value: float) -> None:
-    if not value >= 0.0 or not math.isfinite(value):
-        raise ConfigError(f"{name} must be a non-negative finite number, got {value!r}")
+_RULE = "tmav_rule"  # the dataclass field metadata key that holds a field's Rule
 
 
 @dataclass(frozen=True)
-class VehicleParams:
+class Rule:
+    """What one field accepts, and how its value is stored (numbers as float, vectors as tuples)."""
+
+    kind: str  # number | integer | flag | choice | text | vector | span | table | custom
+    gt: float | None = None
+    ge: float | None = None
+    lt: float | None = None
+    le: float | None = None
+    unit: str = ""  # said after a bound, e.g. " m/s"
+    low_note: str = ""  # why the lower bound (gt, ge) is there, said with it
+    high_note: str = ""  # why the upper bound (lt, le) is there
+    options: tuple = ()  # choice
+    size: int = 3  # vector
+    scalar: bool = False  # vector: one number means that number in every entry
+    optional: bool = False  # None is accepted (and kept)
+    cls: Any = None  # table: the Section class
+    parse: Callable[[Any], Any] | None = None  # custom: value -> stored value, or raises ConfigError
+
+    def read(self, value: Any) -> Any:
+        if value is None and self.optional:
+            return None
+        return _READERS[self.kind](self, value)
+
+    def bound(self, v: float, value: Any) -> None:
+        """Raise unless ``v`` (the number read from ``value``) is within the bounds."""
+        for limit, ok, words, note in ((self.gt, v > (self.gt or 0.0), ">", self.low_note),
+                                       (self.ge, v >= (self.ge or 0.0), ">=", self.low_note),
+                                       (self.lt, v < (self.lt or 0.0), "<", self.high_note),
+                                       (self.le, v <= (self.le or 0.0), "at most", self.high_note)):
+            if limit is not None and not ok:
+                why = f" ({note})" if note else ""
+                raise ConfigError(f"must be {words} {limit:g}{self.unit}{why}, got {value!r}")
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def _read_number(rule: Rule, value: Any) -> float:
+    if not _is_number(value):
+        raise ConfigError(f"must be a number, got {value!r}")
+    try:
+        v = float(value)
+    except OverflowError:  # an int beyond float range
+        v = math.inf
+    if not math.isfinite(v):
+        raise ConfigError(f"must be finite, got {value!r}")
+    rule.bound(v, value)
+    return v
+
+
+def _read_integer(rule: Rule, value: Any) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ConfigError(f"must be an integer, got {value!r}")
+    rule.bound(int(value), value)
+    return int(value)
+
+
+def _read_flag(rule: Rule, value: Any) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ConfigError(f"must be true or false, got {value!r}")
+    return bool(value)
+
+
+def _read_choice(rule: Rule, value: Any) -> str:
+    if not isinstance(value, str) or value not in rule.options:
+        raise ConfigError(f"must be one of {', '.join(map(repr, rule.options))}, got {value!r}")
+    return value
+
+
+def _read_text(rule: Rule, value: Any) -> str:
+    if not isinstance(value, str):
+        raise ConfigError(f"must be a string, got {value!r}")
+    return value
+
+
+def _entries(value: Any, size: int, what: str) -> list:
+    if not isinstance(value, (list, tuple, np.ndarray)) or np.ndim(value) != 1 or len(value) != size:
+        raise ConfigError(f"must be {what}, got {value!r}")
+    return list(value)
+
+
+def _read_vector(rule: Rule, value: Any) -> tuple[float, ...]:
+    if rule.scalar and _is_number(value):
+        value = (value,) * rule.size
+    out = []
+    for i, x in enumerate(_entries(value, rule.size, f"{rule.size} numbers")):
+        try:
+            out.append(_read_number(rule, x))
+        except ConfigError as exc:
+            raise exc.within(f"[{i}]") from None
+    return tuple(out)
+
+
+def _read_span(rule: Rule, value: Any) -> tuple[float, float]:
+    """A (low, high) pair with low <= high; one number means (x, x). ``ge``/``gt`` bound the low
+    end, ``le``/``lt`` the high end."""
+    pair = (value, value) if _is_number(value) else _entries(value, 2, "a number or a (low, high) pair")
+    lo, hi = (_read_number(Rule("number"), x) for x in pair)
+    if lo > hi:
+        raise ConfigError(f"must have low <= high, got {value!r}")
+    dataclasses.replace(rule, lt=None, le=None).bound(lo, value)
+    dataclasses.replace(rule, gt=None, ge=None).bound(hi, value)
+    return lo, hi
+
+
+_READERS: dict[str, Callable[[Rule, Any], Any]] = {
+    "number": _read_number,
+    "integer": _read_integer,
+    "flag": _read_flag,
+    "choice": _read_choice,
+    "text": _read_text,
+    "vector": _read_vector,
+    "span": _read_span,
+    "table": lambda rule, value: build(rule.cls, value),
+    "custom": lambda rule, value: rule.parse(value),
+}
+
+
+def _field(rule: Rule, default: Any = MISSING, default_factory: Any = MISSING) -> Any:
+    return field(default=default, default_factory=default_factory, metadata={_RULE: rule})
+
+
+def number(default: Any = MISSING, **bounds: Any) -> Any:
+    """A finite real number (stored as float); bounds ``gt``, ``ge``, ``lt``, ``le``, with ``unit``,
+    ``low_note`` and ``high_note`` (why a bound is there); ``optional=True`` accepts None."""
+    return _field(Rule("number", **bounds), default)
+
+
+def integer(default: Any = MISSING, **bounds: Any) -> Any:
+    """An integer (not a bool, not a float), with the bounds of :func:`number`."""
+    return _field(Rule("integer", **bounds), default)
+
+
+def flag(default: Any = MISSING, optional: bool = False) -> Any:
+    return _field(Rule("flag", optional=optional), default)
+
+
+def choice(default: Any, options: tuple[str, ...], optional: bool = False) -> Any:
+    return _field(Rule("choice", options=tuple(options), optional=optional), default)
+
+
+def text(default: Any = MISSING, optional: bool = False) -> Any:
+    return _field(Rule("text", optional=optional), default)
+
+
+def vector(default: Any = MISSING, size: int = 3, scalar: bool = False, **bounds: Any) -> Any:
+    """``size`` finite numbers (stored as a tuple of floats), each within the bounds."""
+    return _field(Rule("vector", size=size, scalar=scalar, **bounds), default)
+
+
+def span(default: Any = MISSING, **bounds: Any) -> Any:
+    """A (low, high) pair of numbers, or one number for (x, x); see ``_read_span`` for the bounds."""
+    return _field(Rule("span", **bounds), default)
+
+
+def table(cls: type, optional: bool = False) -> Any:
+    """A nested table: a ``cls`` instance or a mapping of its fields; the default is ``cls()``
+    (None when ``optional``)."""
+    rule = Rule("table", cls=cls, optional=optional)
+    return _field(rule, default=None) if optional else _field(rule, default_factory=cls)
+
+
+def custom(parse: Callable[[Any], Any], default: Any = MISSING, default_factory: Any = MISSING) -> Any:
+    """A value ``parse`` reads (returning what is stored, raising ConfigError with the path below the field)."""
+    return _field(Rule("custom", parse=parse), default, default_factory)
+
+
+class Section:
+    """Base of the typed tables: on construction each field is read by its rule (and stored in its
+    normal form), then :meth:`check` tests the rules that join fields."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            rule = f.metadata.get(_RULE)
+            if rule is None:
+                continue
+            try:
+                value = rule.read(getattr(self, f.name))
+            except ConfigError as exc:
+                raise exc.within(f.name) from None
+            object.__setattr__(self, f.name, value)
+        self.check()
+
+    def check(self) -> None:
+        """Rules across fields; raise ``ConfigError(reason, path=the field to blame)``."""
+
+
+def known_keys(cls: type) -> list[str]:
+    """The keys a table of ``cls`` may hold."""
+    return [f.name for f in fields(cls) if f.init]
+
+
+def check_keys(data: Mapping, known: list[str] | set[str]) -> None:
+    """Raise for the first key of ``data`` that is not ``known``, naming it."""
+    for key in data:
+        if key not in known:
+            raise ConfigError(f"unknown key; known: {', '.join(sorted(known))}", str(key))
+
+
+def build(cls: type, data: Any, **given: Any) -> Any:
+    """A ``cls`` (a :class:`Section`) from a mapping of its fields; missing keys take their defaults.
+    ``given`` fields are set by the caller and are not accepted from ``data``."""
+    if isinstance(data, cls):
+        return data
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"must be a table, got {data!r}")
+    check_keys(data, set(known_keys(cls)) - set(given))
+    required = [f.name for f in fields(cls) if f.init and f.default is MISSING and f.default_factory is MISSING]
+    for key in required:
+        if key not in data and key not in given:
+            raise ConfigError("missing (no default)", key)
+    return cls(**data, **given)
+
+
+def load_toml(path: str | Path) -> dict:
+    """The one TOML reader: the file's tables as dicts; a missing, unreadable or invalid file is a
+    ConfigError naming it."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError("config file not found", source=str(path)) from None
+    except OSError as exc:
+        raise ConfigError(f"cannot be read ({exc.strerror})", source=str(path)) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"not valid TOML ({exc})", source=str(path)) from None
+
+
+def load(cls: type, path: str | Path, **given: Any) -> Any:
+    """A ``cls`` from a TOML file, errors naming the file and the key."""
+    try:
+        return build(cls, load_toml(path), **given)
+    except ConfigError as exc:
+        raise exc.in_file(path) from None
+
+
+# ---- the simulator -------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class VehicleParams(Section):
     """The octocopter (Table 1, Castro et al. 2016a) and what the paper leaves out."""
 
-    mass: float = 2.132  # kg, m (Table 1)
-    gravity: float = 9.796  # m/s^2, g (Table 1)
-    frame_area: float = 0.0185  # m^2, A_o section area (Table 1)
-    frame_drag_coefficient: float = 0.98  # -, C_d (Table 1)
-    inertia: tuple[float, float, float] = (0.0628, 0.0762, 0.1014)  # kg m^2, I_1..I_3 (Table 1)
+    mass: float = number(2.132, gt=0.0)  # kg, m (Table 1)
+    gravity: float = number(9.796, gt=0.0)  # m/s^2, g (Table 1)
+    frame_area: float = number(0.0185, gt=0.0)  # m^2, A_o section area (Table 1)
+    frame_drag_coefficient: float = number(0.98, ge=0.0)  # -, C_d (Table 1)
+    inertia: tuple[float, float, float] = vector((0.0628, 0.0762, 0.1014), gt=0.0)  # kg m^2, I_1..I_3 (Table 1)
     # Not in the paper: arm length from I_3 if half the mass sits at the rotor tips,
     # l = sqrt(I_3 / (0.5 m)) = 0.308 m, typical of a 2 kg octocopter (~0.6 m rotor-to-rotor).
-    arm_length: float = 0.31  # m
+    arm_length: float = number(0.31, gt=0.0)  # m
     # Not in the paper: propeller reaction torque per newton of thrust; 0.01-0.02 m is typical of
     # 10-13 inch propellers (torque/thrust coefficient ratio c_Q D / c_T).
-    yaw_torque_coefficient: float = 0.016  # m
+    yaw_torque_coefficient: float = number(0.016, gt=0.0)  # m
     # Per-rotor limits consistent with the controller's thrust range: 8 x 5 N = f_max = 40 N.
-    rotor_thrust_min: float = 0.0  # N
-    rotor_thrust_max: float = 5.0  # N
-    air_density: float = 1.225  # kg/m^3, ISA sea level (not given by the paper)
+    rotor_thrust_min: float = number(0.0, ge=0.0)  # N
+    rotor_thrust_max: float = number(5.0, gt=0.0)  # N
+    air_density: float = number(1.225, gt=0.0)  # kg/m^3, ISA sea level (not given by the paper)
 
-    def validate(self) -> None:
-        for name in ("mass", "gravity", "frame_area", "arm_length", "yaw_torque_coefficient", "air_density"):
-            _positive(f"vehicle.{name}", getattr(self, name))
-        _non_negative("vehicle.frame_drag_coefficient", self.frame_drag_coefficient)
-        if len(self.inertia) != 3:
-            raise ConfigError(f"vehicle.inertia must have 3 values, got {len(self.inertia)}")
-        for i, v in enumerate(self.inertia):
-            _positive(f"vehicle.inertia[{i}]", v)
-        _non_negative("vehicle.rotor_thrust_min", self.rotor_thrust_min)
-        _positive("vehicle.rotor_thrust_max", self.rotor_thrust_max)
+    def check(self) -> None:
         if self.rotor_thrust_min >= self.rotor_thrust_max:
-            raise ConfigError("vehicle.rotor_thrust_min must be below vehicle.rotor_thrust_max")
+            raise ConfigError(f"must be below rotor_thrust_max = {self.rotor_thrust_max} N, got {self.rotor_thrust_min!r}",
+                              "rotor_thrust_min")
 
 
 # Pa. Cable materials stop near 2.5e11 (steel, carbon fibre); episodes stay finite up to 1e13 (the
@@ -79,34 +343,25 @@ YOUNG_MODULUS_MAX = 1e12
 
 
 @dataclass(frozen=True)
-class TetherParams:
+class TetherParams(Section):
     """The tether (Table 2, Azevedo et al. 2013)."""
 
-    diameter: float = 10e-3  # m, d_c (Table 2)
-    linear_density: float = 28e-3  # kg/m, lambda (Table 2)
-    young_modulus: float = 2e9  # Pa, E (Table 2)
-    damping: float = 650.0  # kg/s, d (Table 2)
-    drag_coefficient: float = 0.98  # -, C_d (Table 2)
-    length: float = 10.0  # m, L (Table 2)
-    n_nodes: int = 9  # nodes from the anchor to the vehicle inclusive (Fig. 5: 9), n-1 elements
-    tension_only: bool = True  # False: eq 8 literally, compressed elements push
-    ground: bool = True  # nodes and vehicle stay above z = 0
+    diameter: float = number(10e-3, gt=0.0)  # m, d_c (Table 2)
+    linear_density: float = number(28e-3, gt=0.0)  # kg/m, lambda (Table 2)
+    young_modulus: float = number(2e9, gt=0.0, le=YOUNG_MODULUS_MAX, unit=" Pa",
+                                  high_note="stiffer than any cable material; the integrator is checked up to there")  # Pa, E (Table 2)
+    damping: float = number(650.0, ge=0.0)  # kg/s, d (Table 2)
+    drag_coefficient: float = number(0.98, ge=0.0)  # -, C_d (Table 2)
+    length: float = number(10.0, gt=0.0)  # m, L (Table 2)
+    # nodes from the anchor to the vehicle inclusive (Fig. 5: 9), n-1 elements
+    n_nodes: int = integer(9, ge=2, low_note="anchor and vehicle")
+    tension_only: bool = flag(True)  # False: eq 8 literally, compressed elements push
+    ground: bool = flag(True)  # nodes and vehicle stay above z = 0
 
     @property
     def axial_stiffness(self) -> float:
         """EA in N, A from the diameter (eq 8)."""
         return self.young_modulus * math.pi * (0.5 * self.diameter) ** 2
-
-    def validate(self) -> None:
-        for name in ("diameter", "linear_density", "young_modulus", "length"):
-            _positive(f"tether.{name}", getattr(self, name))
-        if self.young_modulus > YOUNG_MODULUS_MAX:
-            raise ConfigError(f"tether.young_modulus must be at most {YOUNG_MODULUS_MAX:g} Pa (stiffer than any cable "
-                              f"material; the integrator is checked up to there), got {self.young_modulus!r}")
-        _non_negative("tether.damping", self.damping)
-        _non_negative("tether.drag_coefficient", self.drag_coefficient)
-        if isinstance(self.n_nodes, (bool, np.bool_)) or not isinstance(self.n_nodes, (int, np.integer)) or self.n_nodes < 2:
-            raise ConfigError(f"tether.n_nodes must be an integer >= 2 (anchor and vehicle), got {self.n_nodes!r}")
 
 
 def gains_from_design(overshoot: float, peak_time_s: float) -> tuple[float, float]:
@@ -135,30 +390,23 @@ def gains_from_design(overshoot: float, peak_time_s: float) -> tuple[float, floa
 
 
 @dataclass(frozen=True)
-class ControllerParams:
+class ControllerParams(Section):
     """The saturated position controller (Sections 3-4)."""
 
-    overshoot: float = 0.02  # -, M_p design target (Section 4)
-    peak_time: float = 2.0  # s, t_p design target (Section 4)
-    f_min: float = 2.0  # N (Section 4)
-    f_max: float = 40.0  # N (Section 4)
-    phi_max_deg: float = 30.0  # deg (Section 4)
+    overshoot: float = number(0.02, gt=0.0, lt=1.0)  # -, M_p design target (Section 4)
+    peak_time: float = number(2.0, gt=0.0)  # s, t_p design target (Section 4)
+    f_min: float = number(2.0, ge=0.0)  # N (Section 4)
+    f_max: float = number(40.0, gt=0.0)  # N (Section 4)
+    phi_max_deg: float = number(30.0, gt=0.0, lt=90.0)  # deg (Section 4)
+
+    def check(self) -> None:
+        if self.f_min >= self.f_max:
+            raise ConfigError(f"must be below f_max = {self.f_max} N, got {self.f_min!r}", "f_min")
 
     def gains(self) -> tuple[float, float, float, float]:
         """(k1, k2, k3, k4) from M_p and t_p (see ``control.saturated``)."""
         kp, kd = gains_from_design(self.overshoot, self.peak_time)
         return kp, kd, kp, kd
-
-    def validate(self) -> None:
-        if not 0.0 < self.overshoot < 1.0:
-            raise ConfigError(f"controller.overshoot must be in (0, 1), got {self.overshoot!r}")
-        _positive("controller.peak_time", self.peak_time)
-        _non_negative("controller.f_min", self.f_min)
-        _positive("controller.f_max", self.f_max)
-        if self.f_min >= self.f_max:
-            raise ConfigError(f"controller.f_min ({self.f_min}) must be below controller.f_max ({self.f_max})")
-        if not 0.0 < self.phi_max_deg < 90.0:
-            raise ConfigError(f"controller.phi_max_deg must be in (0, 90), got {self.phi_max_deg!r}")
 
     def to_array(self, vehicle: VehicleParams) -> np.ndarray:
         c = np.zeros(N_CONTROLLER)
@@ -169,55 +417,39 @@ class ControllerParams:
         return c
 
 
+ATTITUDE_MODES = ("geometric", "ideal")
+INTEGRATORS = ("fixed", "accurate")
+
+
 @dataclass(frozen=True)
-class AttitudeParams:
+class AttitudeParams(Section):
     """Inner attitude loop (not in the paper; see ``control.attitude``)."""
 
-    mode: str = "geometric"  # "geometric" (through rotor torques) or "ideal" (Z_B = v at once)
-    bandwidth: float = 20.0  # rad/s, w_a: 8x the position loop's natural frequency (2.5 rad/s)
-    damping_ratio: float = 0.9  # -, zeta_a
-    yaw: float = 0.0  # rad, commanded heading
-
-    def validate(self) -> None:
-        if self.mode not in ("geometric", "ideal"):
-            raise ConfigError(f"attitude.mode must be 'geometric' or 'ideal', got {self.mode!r}")
-        _positive("attitude.bandwidth", self.bandwidth)
-        _positive("attitude.damping_ratio", self.damping_ratio)
+    mode: str = choice("geometric", ATTITUDE_MODES)  # "geometric" (through rotor torques) or "ideal" (Z_B = v at once)
+    bandwidth: float = number(20.0, gt=0.0)  # rad/s, w_a: 8x the position loop's natural frequency (2.5 rad/s)
+    damping_ratio: float = number(0.9, gt=0.0)  # -, zeta_a
+    yaw: float = number(0.0)  # rad, commanded heading
 
 
 @dataclass(frozen=True)
-class SimParams:
+class SimParams(Section):
     """Time steps and integrator."""
 
-    sim_dt: float = 0.002  # s, physics step (the paper's T)
-    integrator: str = "fixed"  # "fixed": one ROS2 step per sim_dt; "accurate": ``substeps`` per sim_dt
-    substeps: int = 64  # ROS2 steps per sim_dt in the "accurate" mode (64: meets the Radau bars)
-
-    def validate(self) -> None:
-        _positive("sim.sim_dt", self.sim_dt)
-        if isinstance(self.substeps, (bool, np.bool_)) or not isinstance(self.substeps, (int, np.integer)) or self.substeps < 1:
-            raise ConfigError(f"sim.substeps must be an integer >= 1, got {self.substeps!r}")
-        if self.integrator not in ("fixed", "accurate"):
-            raise ConfigError(f"sim.integrator must be 'fixed' or 'accurate', got {self.integrator!r}")
+    sim_dt: float = number(0.002, gt=0.0)  # s, physics step (the paper's T)
+    integrator: str = choice("fixed", INTEGRATORS)  # "fixed": one ROS2 step per sim_dt; "accurate": ``substeps`` per sim_dt
+    substeps: int = integer(64, ge=1)  # ROS2 steps per sim_dt in the "accurate" mode (64: meets the Radau bars)
 
 
 @dataclass(frozen=True)
-class SimConfig:
+class SimConfig(Section):
     """Everything the simulator reads: one object, defaults = the paper."""
 
-    vehicle: VehicleParams = field(default_factory=VehicleParams)
-    tether: TetherParams = field(default_factory=TetherParams)
-    controller: ControllerParams = field(default_factory=ControllerParams)
-    attitude: AttitudeParams = field(default_factory=AttitudeParams)
-    sim: SimParams = field(default_factory=SimParams)
-    tethered: bool = True
-
-    def __post_init__(self) -> None:
-        self.vehicle.validate()
-        self.tether.validate()
-        self.controller.validate()
-        self.attitude.validate()
-        self.sim.validate()
+    vehicle: VehicleParams = table(VehicleParams)
+    tether: TetherParams = table(TetherParams)
+    controller: ControllerParams = table(ControllerParams)
+    attitude: AttitudeParams = table(AttitudeParams)
+    sim: SimParams = table(SimParams)
+    tethered: bool = flag(True)
 
     @property
     def n_nodes(self) -> int:
@@ -255,19 +487,10 @@ class SimConfig:
         return self.controller.to_array(self.vehicle)
 
 
-_SECTIONS = {
-    "vehicle": VehicleParams,
-    "tether": TetherParams,
-    "controller": ControllerParams,
-    "attitude": AttitudeParams,
-    "sim": SimParams,
-}
-
-
-def _merge(base: dict, over: dict) -> dict:
+def _merge(base: dict, over: Mapping) -> dict:
     out = dict(base)
     for k, v in over.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
+        if isinstance(v, Mapping) and isinstance(out.get(k), dict):
             out[k] = _merge(out[k], v)
         elif dataclasses.is_dataclass(v):
             out[k] = dataclasses.asdict(v)
@@ -276,53 +499,9 @@ def _merge(base: dict, over: dict) -> dict:
     return out
 
 
-def _coerce(section: str, cls: type, values: dict) -> Any:
-    known = {f.name: f for f in fields(cls)}
-    kwargs = {}
-    for key, value in values.items():
-        where = f"{section}.{key}"
-        if key not in known:
-            raise ConfigError(f"unknown key {where!r}; known keys: {', '.join(sorted(known))}")
-        default = known[key].default
-        if isinstance(default, bool):
-            if not isinstance(value, bool):
-                raise ConfigError(f"{where} must be true or false, got {value!r}")
-        elif isinstance(default, int):
-            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-                raise ConfigError(f"{where} must be an integer, got {value!r}")
-            value = int(value)
-        elif isinstance(default, float):
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f"{where} must be a number, got {value!r}")
-            value = float(value)
-        elif isinstance(default, str):
-            if not isinstance(value, str):
-                raise ConfigError(f"{where} must be a string, got {value!r}")
-        elif isinstance(default, tuple):
-            if not isinstance(value, (list, tuple)) or not all(
-                isinstance(x, (int, float)) and not isinstance(x, bool) for x in value
-            ):
-                raise ConfigError(f"{where} must be a list of numbers, got {value!r}")
-            value = tuple(float(x) for x in value)
-        kwargs[key] = value
-    return cls(**kwargs)
-
-
-def from_dict(data: dict) -> SimConfig:
+def from_dict(data: Mapping) -> SimConfig:
     """Build and validate a ``SimConfig`` from nested dicts (sections as in the TOML files)."""
-    kwargs: dict[str, Any] = {}
-    for key, value in data.items():
-        if key == "tethered":
-            if not isinstance(value, bool):
-                raise ConfigError(f"tethered must be true or false, got {value!r}")
-            kwargs[key] = value
-        elif key in _SECTIONS:
-            if not isinstance(value, dict):
-                raise ConfigError(f"section {key!r} must be a table, got {value!r}")
-            kwargs[key] = _coerce(key, _SECTIONS[key], value)
-        else:
-            raise ConfigError(f"unknown section {key!r}; known: tethered, {', '.join(_SECTIONS)}")
-    return SimConfig(**kwargs)
+    return build(SimConfig, data)
 
 
 def to_dict(cfg: SimConfig) -> dict:
@@ -330,14 +509,6 @@ def to_dict(cfg: SimConfig) -> dict:
 
 
 def load_config(path: str | Path) -> SimConfig:
-    """Read a TOML file (sections ``[vehicle]``, ``[tether]``, ``[controller]``, ``[attitude]``, ``[sim]``)."""
-    path = Path(path)
-    with path.open("rb") as fh:
-        try:
-            data = tomllib.load(fh)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{path}: {exc}") from exc
-    try:
-        return from_dict(data)
-    except ConfigError as exc:
-        raise ConfigError(f"{path}: {exc}") from exc
+    """Read a TOML file (sections ``[vehicle]``, ``[tether]``, ``[controller]``, ``[attitude]``, ``[sim]``,
+    and ``tethered``); what it leaves out keeps the paper's value."""
+    return load(SimConfig, path)

@@ -30,7 +30,7 @@ def test_a_target_beyond_the_tethers_reach_is_refused_only_when_tethered():
 
 
 def test_gust_samples_finer_than_a_millisecond_are_refused():
-    with pytest.raises(ValueError, match=r"turbulence.dt must be >= 0.001"):
+    with pytest.raises(ValueError, match=r"^turbulence\.dt: must be >= 0.001 s"):
         TetheredHoverEnv(turbulence={"dt": 1e-7})
     TetheredHoverEnv(turbulence={"dt": 1e-3})
 
@@ -44,7 +44,7 @@ def test_episodes_whose_tables_would_not_fit_in_memory_are_refused():
 
 
 def test_a_tether_stiffer_than_any_cable_is_refused():
-    with pytest.raises(ConfigError, match="tether.young_modulus must be at most"):
+    with pytest.raises(ConfigError, match=r"^config\.tether\.young_modulus: must be at most 1e\+12 Pa"):
         TetheredHoverEnv(config={"tether": {"young_modulus": 2e15}})
     TetheredHoverEnv(config={"tether": {"young_modulus": 2e11}})  # steel
 
@@ -131,6 +131,6 @@ def test_winds_no_multirotor_flies_in_are_refused_at_make():
                  {"type": "sinusoid", "frequency": 1e6}):
         with pytest.raises(ValueError, match="must be at most"):
             TetheredHoverEnv(wind=wind)
-    with pytest.raises(ValueError, match="turbulence.wind_speed_20ft must be at most"):
+    with pytest.raises(ValueError, match=r"^turbulence\.wind_speed_20ft: must be at most 50 m/s"):
         TetheredHoverEnv(turbulence=1e3)
     TetheredHoverEnv(wind=50.0, turbulence="severe")

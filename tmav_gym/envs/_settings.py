@@ -1,16 +1,17 @@
 """Keyword parsing and per-episode sampling shared by the single and the batched hover env.
 
-:func:`build_settings` validates the env keywords once (an error names the keyword) and packs
-everything the kernels need; :func:`sample_episode` draws one episode (wind, target, start, sensor
+:class:`EnvParams` declares the env keywords with the typed config layer's rules
+(``tmav_gym.config``); :func:`build_settings` reads them once (an error names the keyword's path)
+and packs everything the kernels need; :func:`sample_episode` draws one episode (wind, target, start, sensor
 noise) from an env's ``np_random``, in a fixed order, so that a batch env and a single env given
 the same seed draw the same numbers.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,45 +19,29 @@ from typing import Any
 import numpy as np
 
 from .. import sim
-from ..config import ConfigError, SimConfig, from_dict
+from ..config import (
+    ATTITUDE_MODES,
+    INTEGRATORS,
+    ConfigError,
+    Rule,
+    Section,
+    SimConfig,
+    build,
+    check_keys,
+    choice,
+    custom,
+    flag,
+    from_dict,
+    integer,
+    known_keys,
+    load_toml,
+    number,
+    span,
+    table,
+    vector,
+)
 from . import _kernels as K
-from .wind import _range as wind_range
 from .wind import make_wind
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
-# Defaults of every env keyword (see TetheredHoverEnv's docstring for what each means).
-DEFAULTS: dict[str, Any] = {
-    "tethered": None,  # None: from the config (True by default)
-    "n_nodes": None,  # None: from the config (9)
-    "attitude": None,  # None: from the config ("geometric")
-    "integrator": None,  # None: from the config ("fixed")
-    "action_mode": "direct",
-    "residual_scale": 5.0,
-    "residual_base": "paper",
-    "observe_integral": False,
-    "target": (0.0, 0.0, 10.0),
-    "target_range": None,  # None: every episode's target is ``target``
-    "wind": "random",
-    "turbulence": None,
-    "ctrl_dt": 0.02,
-    "episode_seconds": 10.0,
-    "start": "near_target",
-    "start_position_noise": 0.5,
-    "start_velocity_noise": 0.5,
-    "attitude_obs": "matrix",
-    "observe_wind": False,
-    "sensor_noise": None,
-    "floor_height": 0.5,
-    "max_distance": 20.0,
-    "action_rate_weight": 0.1,
-    "tilt_weight": 0.1,
-    "error_reward": "rms",
-    "termination_penalty": "auto",
-}
 
 # What ``action_mode="residual"`` adds the action to (``residual_base``).
 RESIDUAL_BASES = ("paper", "paper+I+FF")
@@ -85,100 +70,115 @@ OBS_WIND_MAX = 50.0  # m/s
 INTEGRAL_MAX = 2.0  # m s, paper+I+FF's integrator clamp (IntegralFeedforwardController's integral_limit)
 
 
-def _err(key: str, msg: str) -> ValueError:
-    return ValueError(f"TetheredHover: keyword {key!r} {msg}")
+@dataclass(frozen=True)
+class TargetRange(Section):
+    """``target_range``: targets drawn per episode, the height uniform in (low, high) m and the
+    horizontal point uniform over the disc of ``radius`` m around the anchor's vertical."""
+
+    height: tuple[float, float] = span()  # m, (low, high); one number fixes it
+    radius: float = number(ge=0.0)  # m
 
 
-def _number(key: str, value: Any, *, positive: bool = False, non_negative: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise _err(key, f"must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise _err(key, f"must be finite, got {value!r}")
-    if positive and not v > 0.0:
-        raise _err(key, f"must be > 0, got {value!r}")
-    if non_negative and v < 0.0:
-        raise _err(key, f"must be >= 0, got {value!r}")
-    return v
+@dataclass(frozen=True)
+class SensorNoise(Section):
+    """``sensor_noise`` as a table: the standard deviation of each sensor's noise (0: none)."""
+
+    position: float = number(0.0, ge=0.0)  # m
+    velocity: float = number(0.0, ge=0.0)  # m/s
+    attitude: float = number(0.0, ge=0.0)  # -
+    angular_velocity: float = number(0.0, ge=0.0)  # rad/s
+    tether_force: float = number(0.0, ge=0.0)  # N
+    wind: float = number(0.0, ge=0.0)  # m/s
 
 
-def _vec3(key: str, value: Any, *, non_negative: bool = False) -> np.ndarray:
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        value = (value, value, value)
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise _err(key, f"must be 3 numbers, got {value!r}") from None
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise _err(key, f"must be 3 finite numbers, got {value!r}")
-    if non_negative and np.any(arr < 0.0):
-        raise _err(key, f"must be >= 0, got {value!r}")
-    return arr
-
-
-def _bool(key: str, value: Any) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise _err(key, f"must be True or False, got {value!r}")
-    return bool(value)
-
-
-def _choice(key: str, value: Any, options: tuple[str, ...]) -> str:
-    if not isinstance(value, str) or value not in options:
-        raise _err(key, f"must be one of {options}, got {value!r}")
-    return value
-
-
-def _target_range(value: Any, floor: float, reach: float | None) -> tuple[float, float, float] | None:
-    """``target_range``: None, or ``{"height": (low, high), "radius": r}`` (m; a single number fixes
-    the height). Every target it can draw must be above the floor and, tethered, within ``reach``."""
-    key = "target_range"
+def _attitude_keyword(value: Any) -> dict | None:
+    """``attitude``: None (the config's), a mode, or a table of ``[attitude]`` settings."""
     if value is None:
         return None
-    if not isinstance(value, dict) or set(value) != {"height", "radius"}:
-        raise _err(key, f"must be None or a dict with keys 'height' ((low, high) m) and 'radius' (m), got {value!r}")
-    height = value["height"]
-    try:
-        lo, hi = wind_range("'height'", height)  # a number, or a (low, high) pair with low <= high
-    except ValueError as exc:
-        raise _err(key, str(exc)) from None
-    radius = _number(key, value["radius"], non_negative=True)
-    if lo <= floor:
-        raise _err(key, f"'height' must be above floor_height = {floor} m (a hover there is a crash), got {height!r}")
-    if reach is not None and math.hypot(hi, radius) > reach:
-        raise _err(key, f"reaches {math.hypot(hi, radius):.3f} m from the anchor (height {hi}, radius {radius}), "
-                        f"beyond the tether's reach (tether.length = {reach} m), got {value!r}")
-    return lo, hi, radius
+    if isinstance(value, str):
+        return {"mode": Rule("choice", options=ATTITUDE_MODES).read(value)}
+    if isinstance(value, dict):
+        return dict(value)
+    raise ConfigError(f"must be 'geometric', 'ideal' or a table of [attitude] settings, got {value!r}")
 
 
-def _f32(x: float) -> float:
-    """x rounded to float32 and back, so float64 clipping at it never exceeds the float32 bound."""
-    return float(np.float32(x))
+def _sensor_noise(value: Any) -> dict[str, float]:
+    """``sensor_noise``: the per-sensor standard deviations (only the non-default ones)."""
+    if value is None or value is False:
+        return {}
+    if value is True:
+        return dict(SENSOR_NOISE_DEFAULTS)
+    if isinstance(value, dict):
+        stds = dataclasses.asdict(build(SensorNoise, value))
+        return {key: stds[key] for key in value}
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        raise ConfigError(f"must be None, True, a number or a table of per-sensor std, got {value!r}")
+    scale = Rule("number", ge=0.0).read(value)
+    return {key: scale * std for key, std in SENSOR_NOISE_DEFAULTS.items()}
 
 
-def load_env_config(path: str | Path) -> tuple[SimConfig, dict[str, Any]]:
-    """A TOML file: the simulator's sections (``[vehicle]``, ``[tether]``, ...) plus an optional
-    ``[env]`` table of env keywords. Returns (SimConfig, env keywords)."""
-    path = Path(path)
-    try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"config file not found: {path}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: {exc}") from exc
-    env = data.pop("env", {})
-    if not isinstance(env, dict):
-        raise ConfigError(f"{path}: [env] must be a table")
-    for key in env:
-        if key not in DEFAULTS:
-            raise ConfigError(f"{path}: unknown key 'env.{key}'; known: {', '.join(sorted(DEFAULTS))}")
-    try:
-        cfg = from_dict(data)
-    except ConfigError as exc:
-        raise ConfigError(f"{path}: {exc}") from exc
-    return cfg, dict(env)
+def _termination_penalty(value: Any) -> str | float:
+    """``termination_penalty``: "auto" or a number >= 0."""
+    if isinstance(value, str):
+        return Rule("choice", options=("auto",)).read(value)
+    return Rule("number", ge=0.0).read(value)
 
 
+@dataclass(frozen=True)
+class EnvParams(Section):
+    """The env keywords, read (see TetheredHoverEnv's docstring for what each means). The rules
+    that need the simulator's config (the tether's reach, the physics step) are in
+    :func:`build_settings`."""
+
+    tethered: bool | None = flag(None, optional=True)  # None: from the config (True by default)
+    n_nodes: int | None = integer(None, ge=2, low_note="anchor and vehicle", optional=True)  # None: from the config (9)
+    attitude: dict | None = custom(_attitude_keyword, default=None)  # None: from the config ("geometric")
+    integrator: str | None = choice(None, INTEGRATORS, optional=True)  # None: from the config ("fixed")
+    action_mode: str = choice("direct", ("direct", "residual"))
+    residual_scale: float = number(5.0, ge=0.0)  # N per unit action
+    residual_base: str = choice("paper", RESIDUAL_BASES)
+    observe_integral: bool = flag(False)
+    target: tuple[float, float, float] = vector((0.0, 0.0, 10.0), scalar=True)  # m, r_d
+    target_range: TargetRange | None = table(TargetRange, optional=True)  # None: every episode's target is ``target``
+    wind: Any = "random"  # read with turbulence by make_wind, into wind_spec
+    turbulence: Any = None
+    ctrl_dt: float = number(0.02, gt=0.0)  # s
+    episode_seconds: float = number(10.0, gt=0.0)  # s
+    start: str = choice("near_target", ("near_target", "takeoff"))
+    start_position_noise: tuple[float, float, float] = vector(0.5, scalar=True, ge=0.0)  # m, per axis
+    start_velocity_noise: tuple[float, float, float] = vector(0.5, scalar=True, ge=0.0)  # m/s, per axis
+    attitude_obs: str = choice("matrix", ("matrix", "quaternion"))
+    observe_wind: bool = flag(False)
+    sensor_noise: dict[str, float] = custom(_sensor_noise, default=None)  # per-sensor std after reading
+    floor_height: float = number(0.5)  # m
+    max_distance: float = number(20.0, gt=0.0, le=MAX_DISTANCE_MAX, unit=" m",
+                                 high_note="the observation's bounds, 2 max_distance, are float32")
+    action_rate_weight: float = number(0.1, ge=0.0)
+    tilt_weight: float = number(0.1, ge=0.0)
+    error_reward: str = choice("rms", ("rms", "squared"))
+    termination_penalty: str | float = custom(_termination_penalty, default="auto")
+    wind_spec: Any = dataclasses.field(init=False, default=None)  # from wind and turbulence
+
+    def check(self) -> None:
+        object.__setattr__(self, "wind_spec", make_wind(self.wind, self.turbulence))
+        if self.residual_base != "paper" and self.action_mode != "residual":
+            raise ConfigError(f"= {self.residual_base!r} is the base of action_mode='residual'; the env has "
+                              f"action_mode={self.action_mode!r}", "residual_base")
+        if self.observe_integral and self.residual_base != "paper+I+FF":
+            raise ConfigError("= True observes paper+I+FF's integrator: it needs action_mode='residual' and "
+                              f"residual_base='paper+I+FF', the env has {self.action_mode!r} / {self.residual_base!r}",
+                              "observe_integral")
+        floor = self.floor_height
+        if self.target[2] <= floor:
+            raise ConfigError(f"must be above floor_height = {floor} m (a hover there is a crash), got {self.target!r}",
+                              "target")
+        if self.target_range is not None and self.target_range.height[0] <= floor:
+            raise ConfigError(f"must be above floor_height = {floor} m (a hover there is a crash), "
+                              f"got {self.target_range.height!r}", "target_range.height")
+
+
+# Defaults of every env keyword (see TetheredHoverEnv's docstring for what each means).
+DEFAULTS: dict[str, Any] = {f.name: f.default for f in dataclasses.fields(EnvParams) if f.init}
 @dataclass
 class Settings:
     """Everything resolved from the keywords (one object, shared by all envs of a batch)."""
@@ -242,116 +242,127 @@ class Settings:
 
 
 
-def _resolve_config(config: Any) -> tuple[SimConfig, dict[str, Any]]:
+def _f32(x: float) -> float:
+    """x rounded to float32 and back, so float64 clipping at it never exceeds the float32 bound."""
+    return float(np.float32(x))
+
+
+def load_env_config(path: str | Path) -> tuple[SimConfig, dict[str, Any]]:
+    """A TOML file: the simulator's sections (``[vehicle]``, ``[tether]``, ...) plus an optional
+    ``[env]`` table of env keywords (their values are read by :func:`build_settings`, with the
+    keywords given beside the file). Returns (SimConfig, env keywords)."""
+    data = load_toml(path)
+    try:
+        return _split_env(data)
+    except ConfigError as exc:
+        raise exc.in_file(path) from None
+
+
+def _split_env(data: dict) -> tuple[SimConfig, dict[str, Any]]:
+    """The simulator's sections of ``data`` read, and its ``env`` table (keys checked)."""
+    data = dict(data)
+    env = data.pop("env", {})
+    if not isinstance(env, dict):
+        raise ConfigError(f"must be a table, got {env!r}", "env")
+    try:
+        check_keys(env, known_keys(EnvParams))
+    except ConfigError as exc:
+        raise exc.within("env") from None
+    return from_dict(data), dict(env)
+
+
+def _resolve_config(config: Any) -> tuple[SimConfig, dict[str, Any], Any]:
+    """(SimConfig, the config's env keywords, how an error in one of those keywords is named)."""
     if config is None:
-        return SimConfig(), {}
+        return SimConfig(), {}, None
     if isinstance(config, SimConfig):
-        return config, {}
+        return config, {}, None
     if isinstance(config, (str, Path)):
-        return load_env_config(config)
+        cfg, env = load_env_config(config)
+        return cfg, env, lambda exc: exc.within("env").in_file(config)
     if isinstance(config, dict):
-        data = dict(config)
-        env = data.pop("env", {})
-        for key in env:
-            if key not in DEFAULTS:
-                raise ConfigError(f"unknown key 'env.{key}'; known: {', '.join(sorted(DEFAULTS))}")
-        return from_dict(data), dict(env)
-    raise _err("config", f"must be None, a SimConfig, a TOML path or a dict, got {config!r}")
+        try:
+            cfg, env = _split_env(config)
+        except ConfigError as exc:
+            raise exc.within("config") from None
+        return cfg, env, lambda exc: exc.within("env").within("config")
+    raise ConfigError(f"must be None, a SimConfig, a TOML path or a dict, got {config!r}", "config")
 
 
 def build_settings(config: Any = None, **kwargs: Any) -> Settings:
-    """Validate the keywords (explicit > the config file's ``[env]`` table > DEFAULTS)."""
+    """Read the keywords (explicit > the config's ``env`` table > DEFAULTS). An unknown keyword is a
+    TypeError; a bad value a ConfigError naming it (``ctrl_dt: ...``; from a file's ``[env]`` table
+    ``FILE: env.ctrl_dt: ...``)."""
     for key in kwargs:
         if key not in DEFAULTS:
             raise TypeError(f"TetheredHover: unknown keyword {key!r}; known: config, {', '.join(sorted(DEFAULTS))}")
-    cfg, file_env = _resolve_config(config)
-    kw = {**DEFAULTS, **file_env, **kwargs}
+    cfg, file_env, name_file_error = _resolve_config(config)
+    try:
+        return _settings(cfg, {**file_env, **kwargs})
+    except ConfigError as exc:
+        key = exc.path.split(".")[0].split("[")[0]
+        if name_file_error is not None and key in file_env and key not in kwargs:
+            raise name_file_error(exc) from None
+        raise
+
+
+def _settings(cfg: SimConfig, keywords: dict[str, Any]) -> Settings:
+    env = build(EnvParams, keywords)
 
     # ---- simulator overrides
-    if kw["tethered"] is not None:
-        cfg = cfg.replace(tethered=_bool("tethered", kw["tethered"]))
-    if kw["n_nodes"] is not None:
-        nn = kw["n_nodes"]
-        if isinstance(nn, bool) or not isinstance(nn, (int, np.integer)) or nn < 2:
-            raise _err("n_nodes", f"must be an integer >= 2 (anchor and vehicle), got {nn!r}")
-        cfg = cfg.replace(tether={"n_nodes": int(nn)})
-    if kw["attitude"] is not None:
-        att = kw["attitude"]
-        if isinstance(att, str):
-            cfg = cfg.replace(attitude={"mode": _choice("attitude", att, ("geometric", "ideal"))})
-        elif isinstance(att, dict):
-            cfg = cfg.replace(attitude=att)
-        else:
-            raise _err("attitude", f"must be 'geometric', 'ideal' or a dict of attitude settings, got {att!r}")
-    if kw["integrator"] is not None:
-        cfg = cfg.replace(sim={"integrator": _choice("integrator", kw["integrator"], ("fixed", "accurate"))})
+    if env.tethered is not None:
+        cfg = cfg.replace(tethered=env.tethered)
+    if env.n_nodes is not None:
+        cfg = cfg.replace(tether={"n_nodes": env.n_nodes})
+    if env.attitude is not None:
+        cfg = cfg.replace(attitude=env.attitude)
+    if env.integrator is not None:
+        cfg = cfg.replace(sim={"integrator": env.integrator})
 
     h = cfg.sim.sim_dt
     if cfg.tethered and cfg.sim.integrator == "fixed":
         # the limit was measured at the 2 ms step (sim.MAX_NODES_FIXED); a longer step lowers it in proportion
         max_nodes = sim.MAX_NODES_FIXED if h <= 0.002 else int(sim.MAX_NODES_FIXED * 0.002 / h)
         if cfg.n_nodes > max_nodes:
-            raise _err("n_nodes", f"= {cfg.n_nodes} is more than the fixed integrator is stable at ({max_nodes} nodes at "
-                                  f"sim_dt = {h} s: shorter elements whip and snap within a step); use "
-                                  f"integrator='accurate' (64 sub-steps, stable at 257 nodes) or fewer nodes")
-    ctrl_dt = _number("ctrl_dt", kw["ctrl_dt"], positive=True)
-    n_sub = int(round(ctrl_dt / h))
-    if n_sub < 1 or abs(n_sub * h - ctrl_dt) > 1e-9 * ctrl_dt:
-        raise _err("ctrl_dt", f"must be a positive multiple of the physics step sim.sim_dt = {h} s, got {ctrl_dt!r}")
+            raise ConfigError(f"= {cfg.n_nodes} is more than the fixed integrator is stable at ({max_nodes} nodes at "
+                              f"sim_dt = {h} s: shorter elements whip and snap within a step); use "
+                              f"integrator='accurate' (64 sub-steps, stable at 257 nodes) or fewer nodes", "n_nodes")
+    n_sub = int(round(env.ctrl_dt / h))
+    if n_sub < 1 or abs(n_sub * h - env.ctrl_dt) > 1e-9 * env.ctrl_dt:
+        raise ConfigError(f"must be a positive multiple of the physics step sim.sim_dt = {h} s, got {env.ctrl_dt!r}",
+                          "ctrl_dt")
     ctrl_dt = n_sub * h
-    ep = _number("episode_seconds", kw["episode_seconds"], positive=True)
+    ep = env.episode_seconds
     n_steps = int(round(ep / ctrl_dt))
     if n_steps < 1 or abs(n_steps * ctrl_dt - ep) > 1e-6 * ep:
-        raise _err("episode_seconds", f"must be a positive multiple of ctrl_dt = {ctrl_dt} s, got {ep!r}")
+        raise ConfigError(f"must be a positive multiple of ctrl_dt = {ctrl_dt} s, got {ep!r}", "episode_seconds")
 
-    target = _vec3("target", kw["target"])
-    mode = _choice("action_mode", kw["action_mode"], ("direct", "residual"))
-    residual_scale = _number("residual_scale", kw["residual_scale"], non_negative=True)
-    residual_base = _choice("residual_base", kw["residual_base"], RESIDUAL_BASES)
-    if residual_base != "paper" and mode != "residual":
-        raise _err("residual_base", f"= {residual_base!r} is the base of action_mode='residual'; the env has "
-                                    f"action_mode={mode!r}")
-    observe_integral = _bool("observe_integral", kw["observe_integral"])
-    if observe_integral and residual_base != "paper+I+FF":
-        raise _err("observe_integral", "= True observes paper+I+FF's integrator: it needs action_mode='residual' "
-                                       f"and residual_base='paper+I+FF', the env has {mode!r} / {residual_base!r}")
-    try:
-        wind_spec = make_wind(kw["wind"], kw["turbulence"])
-    except ValueError as exc:
-        raise ValueError(f"TetheredHover: {exc}") from None
-    start = _choice("start", kw["start"], ("near_target", "takeoff"))
-    pos_noise = _vec3("start_position_noise", kw["start_position_noise"], non_negative=True)
-    vel_noise = _vec3("start_velocity_noise", kw["start_velocity_noise"], non_negative=True)
-    att_obs = _choice("attitude_obs", kw["attitude_obs"], ("matrix", "quaternion"))
-    observe_wind = _bool("observe_wind", kw["observe_wind"])
-    floor = _number("floor_height", kw["floor_height"])
-    max_dist = _number("max_distance", kw["max_distance"], positive=True)
-    if max_dist > MAX_DISTANCE_MAX:  # the observation's bounds (2 max_distance) are float32
-        raise _err("max_distance", f"must be at most {MAX_DISTANCE_MAX:g} m, got {kw['max_distance']!r}")
-    target_range = _target_range(kw["target_range"], floor, cfg.tether.length if cfg.tethered else None)
-    if target[2] <= floor:
-        raise _err("target", f"must be above floor_height = {floor} m (a hover there is a crash), got {kw['target']!r}")
-    if cfg.tethered and float(np.linalg.norm(target)) > cfg.tether.length:
-        raise _err("target", f"is {np.linalg.norm(target):.3f} m from the anchor, beyond the tether's reach "
-                             f"(tether.length = {cfg.tether.length} m), got {kw['target']!r}")
+    reach = cfg.tether.length if cfg.tethered else None  # m, the farthest a tethered target may be
+    target = np.array(env.target)
+    if reach is not None and float(np.linalg.norm(target)) > reach:
+        raise ConfigError(f"is {np.linalg.norm(target):.3f} m from the anchor, beyond the tether's reach "
+                          f"(tether.length = {reach} m), got {env.target!r}", "target")
+    target_range = None
+    if env.target_range is not None:
+        (lo, hi), radius = env.target_range.height, env.target_range.radius
+        if reach is not None and math.hypot(hi, radius) > reach:
+            raise ConfigError(f"reaches {math.hypot(hi, radius):.3f} m from the anchor (height {hi}, radius {radius}), "
+                              f"beyond the tether's reach (tether.length = {reach} m)", "target_range")
+        target_range = (lo, hi, radius)
     # per-env tables drawn at every reset: gust samples and the sensor-noise table
-    gust_dt = getattr(wind_spec, "dt", None)
+    gust_dt = getattr(env.wind_spec, "dt", None)
     table_rows = max((ep + 1.0) / gust_dt if gust_dt else 0.0, n_steps + 1.0)
     if table_rows > EPISODE_TABLE_ROWS_MAX:
-        raise _err("episode_seconds", f"= {ep} s needs {table_rows:.3g} rows of per-episode tables (gust samples "
-                                      f"or sensor noise), more than {EPISODE_TABLE_ROWS_MAX:g}: shorten the episode")
-    w_rate = _number("action_rate_weight", kw["action_rate_weight"], non_negative=True)
-    w_tilt = _number("tilt_weight", kw["tilt_weight"], non_negative=True)
-    error_reward = _choice("error_reward", kw["error_reward"], ("rms", "squared"))
+        raise ConfigError(f"= {ep} s needs {table_rows:.3g} rows of per-episode tables (gust samples or sensor "
+                          f"noise), more than {EPISODE_TABLE_ROWS_MAX:g}: shorten the episode", "episode_seconds")
+    w_rate, w_tilt, max_dist = env.action_rate_weight, env.tilt_weight, env.max_distance
     err_max = max_dist / math.sqrt(3.0)  # m, the largest eq 26 error inside the region
-    tp = kw["termination_penalty"]
-    if isinstance(tp, str):
-        _choice("termination_penalty", tp, ("auto",))
+    if env.termination_penalty == "auto":
         # the most a step can cost inside the region: |e| <= max_distance, |da|^2 <= 12, tilt <= pi
-        err_cost = err_max * err_max if error_reward == "squared" else err_max
+        err_cost = err_max * err_max if env.error_reward == "squared" else err_max
         term_const, term_per_step = 0.0, err_cost + 12.0 * w_rate + math.pi * w_tilt
     else:
-        term_const, term_per_step = _number("termination_penalty", tp, non_negative=True), 0.0
+        term_const, term_per_step = env.termination_penalty, 0.0
 
     # ---- observation layout
     names: list[str] = []
@@ -365,56 +376,39 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
 
     add("position", [f"position error {a} (m)" for a in "xyz"], 2.0 * max_dist)
     add("velocity", [f"velocity {a} (m/s)" for a in "xyz"], OBS_VELOCITY_MAX)
-    if att_obs == "matrix":
+    if env.attitude_obs == "matrix":
         add("attitude", [f"R[{r},{col}] (body {'XYZ'[col]}_B axis, world {'xyz'[r]})" for col in range(3) for r in range(3)], 1.0)
     else:
         add("attitude", [f"quaternion {a}" for a in "wxyz"], 1.0)
     add("angular_velocity", [f"angular velocity {a}_B (rad/s)" for a in "xyz"], OBS_OMEGA_MAX)
     add("tether_force", [f"load cell force {a}_B (N)" for a in "xyz"], OBS_FORCE_MAX)
     add("action", [f"previous action {k}" for k in range(3)], 1.0)
-    if observe_wind:
+    if env.observe_wind:
         add("wind", [f"wind velocity {a} (m/s)" for a in "xyz"], OBS_WIND_MAX)
     n_kernel = len(names)
-    if observe_integral:  # appended by the env, after the kernels' entries
+    if env.observe_integral:  # appended by the env, after the kernels' entries
         add("integral", [f"paper+I+FF integral of position error {a} (m s)" for a in "xyz"], INTEGRAL_MAX)
     extra_high = np.array(high[n_kernel:])
     del high[n_kernel:], groups[n_kernel:]
 
-    sn = kw["sensor_noise"]
-    if sn is None or sn is False:
-        stds = {}
-    elif sn is True:
-        stds = dict(SENSOR_NOISE_DEFAULTS)
-    elif isinstance(sn, (int, float)) and not isinstance(sn, bool):
-        scale = _number("sensor_noise", sn, non_negative=True)
-        stds = {k: scale * v for k, v in SENSOR_NOISE_DEFAULTS.items()}
-    elif isinstance(sn, dict):
-        stds = {}
-        for key, v in sn.items():
-            if key not in SENSOR_NOISE_DEFAULTS:
-                raise _err("sensor_noise", f"has unknown sensor {key!r}; known: {sorted(SENSOR_NOISE_DEFAULTS)}")
-            stds[key] = _number(f"sensor_noise[{key!r}]", v, non_negative=True)
-    else:
-        raise _err("sensor_noise", f"must be None, True, a number or a dict of per-sensor std, got {sn!r}")
-    noise_std = np.array([stds.get(g, 0.0) for g in groups])
+    noise_std = np.array([env.sensor_noise.get(g, 0.0) for g in groups])
     noise_on = bool(np.any(noise_std > 0.0))
 
     e = np.zeros(K.N_E)
-    e[K.E_MODE] = K.MODE_RESIDUAL if mode == "residual" else K.MODE_DIRECT
-    e[K.E_RESIDUAL_SCALE] = residual_scale
-    e[K.E_FLOOR] = floor
+    e[K.E_MODE] = K.MODE_RESIDUAL if env.action_mode == "residual" else K.MODE_DIRECT
+    e[K.E_RESIDUAL_SCALE] = env.residual_scale
+    e[K.E_FLOOR] = env.floor_height
     e[K.E_MAX_DISTANCE] = max_dist
     e[K.E_W_RATE] = w_rate
     e[K.E_W_TILT] = w_tilt
     e[K.E_TERM_CONST] = term_const
     e[K.E_TERM_PER_STEP] = term_per_step
-    e[K.E_ATT_MATRIX] = 1.0 if att_obs == "matrix" else 0.0
-    e[K.E_OBS_WIND] = 1.0 if observe_wind else 0.0
+    e[K.E_ATT_MATRIX] = 1.0 if env.attitude_obs == "matrix" else 0.0
+    e[K.E_OBS_WIND] = 1.0 if env.observe_wind else 0.0
     e[K.E_NOISE] = 1.0 if noise_on else 0.0
-    e[K.E_ERR_SQUARED] = 1.0 if error_reward == "squared" else 0.0
+    e[K.E_ERR_SQUARED] = 1.0 if env.error_reward == "squared" else 0.0
 
-    resolved = dict(kw)
-    resolved["config"] = cfg
+    resolved = {**DEFAULTS, **keywords, "config": cfg}
     return Settings(
         kwargs=resolved,
         cfg=cfg,
@@ -429,12 +423,12 @@ def build_settings(config: Any = None, **kwargs: Any) -> Settings:
         n_steps=n_steps,
         target=target,
         target_range=target_range,
-        wind_spec=wind_spec,
-        action_mode=mode,
-        residual_base=residual_base,
-        start=start,
-        start_position_noise=pos_noise,
-        start_velocity_noise=vel_noise,
+        wind_spec=env.wind_spec,
+        action_mode=env.action_mode,
+        residual_base=env.residual_base,
+        start=env.start,
+        start_position_noise=np.array(env.start_position_noise),
+        start_velocity_noise=np.array(env.start_velocity_noise),
         e=e,
         obs_high=np.array(high),
         noise_std=noise_std,

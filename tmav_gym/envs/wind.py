@@ -22,12 +22,14 @@ Specs (all frozen dataclasses, picklable):
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from ..config import ConfigError, Section, build, custom, number, span, vector
 from ..physics.dryden import dryden_gusts
 from ..physics.params import (
     N_WIND,
@@ -76,46 +78,16 @@ class WindSpec(Protocol):
     def sample(self, rng: np.random.Generator, duration: float = 10.0) -> tuple[np.ndarray, np.ndarray]: ...
 
 
-def _finite(name: str, value: Any) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return v
+def _speed_at_most(key: str, speed: float, what: str) -> None:
+    if speed > WIND_SPEED_MAX:
+        raise ConfigError(f"{what} must be at most {WIND_SPEED_MAX:g} m/s, got {speed!r}", key)
 
 
-def _range(name: str, value: Any, *, low: float | None = None) -> tuple[float, float]:
-    """A (lo, hi) pair with lo <= hi; a single number means (x, x)."""
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        lo = hi = _finite(name, value)
-    else:
-        try:
-            lo, hi = value
-        except (TypeError, ValueError):
-            raise ValueError(f"{name} must be a number or a (low, high) pair, got {value!r}") from None
-        lo, hi = _finite(name, lo), _finite(name, hi)
-    if lo > hi:
-        raise ValueError(f"{name} must have low <= high, got {value!r}")
-    if low is not None and lo < low:
-        raise ValueError(f"{name} must be >= {low}, got {value!r}")
-    return lo, hi
-
-
-def _at_most(name: str, value: float, high: float, unit: str) -> None:
-    if value > high:
-        raise ValueError(f"{name} must be at most {high:g} {unit}, got {value!r}")
-
-
-def _vector3(name: str, value: Any) -> tuple[float, float, float]:
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be 3 numbers, got {value!r}") from None
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be 3 finite numbers, got {value!r}")
-    return tuple(float(x) for x in arr)
+def _wind_spec(spec: Any) -> Any:
+    """``spec`` if it is a wind spec (an object with ``sample(rng, duration)``)."""
+    if not isinstance(spec, WindSpec) or isinstance(spec, type):
+        raise ConfigError(f"must be a wind spec with .sample(rng, duration), got {spec!r}")
+    return spec
 
 
 def _wind_vector(mean, amplitude, frequency, phase, direction) -> np.ndarray:
@@ -130,7 +102,7 @@ def _wind_vector(mean, amplitude, frequency, phase, direction) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class NoWind:
+class NoWind(Section):
     """Still air."""
 
     def sample(self, rng: np.random.Generator, duration: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
@@ -138,30 +110,21 @@ class NoWind:
 
 
 @dataclass(frozen=True)
-class SinusoidWind:
+class SinusoidWind(Section):
     """``mean + amplitude sin(2 pi frequency t + phase)`` along the horizontal ``direction``.
 
     amplitude m/s, frequency Hz, phase rad, direction rad from +X_R toward +Y_R, mean (3,) m/s.
     Draws nothing from ``rng``.
     """
 
-    amplitude: float = 9.0
-    frequency: float = PAPER_FREQUENCY
-    phase: float = 0.0
-    direction: float = 0.0
-    mean: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    amplitude: float = number(9.0, ge=0.0, le=WIND_SPEED_MAX, unit=" m/s")
+    frequency: float = number(PAPER_FREQUENCY, ge=0.0, le=WIND_FREQUENCY_MAX, unit=" Hz")
+    phase: float = number(0.0)
+    direction: float = number(0.0)
+    mean: tuple[float, float, float] = vector((0.0, 0.0, 0.0))
 
-    def __post_init__(self) -> None:
-        if _finite("wind.amplitude", self.amplitude) < 0.0:
-            raise ValueError(f"wind.amplitude must be >= 0, got {self.amplitude!r}")
-        if _finite("wind.frequency", self.frequency) < 0.0:
-            raise ValueError(f"wind.frequency must be >= 0, got {self.frequency!r}")
-        _at_most("wind.amplitude", self.amplitude, WIND_SPEED_MAX, "m/s")
-        _at_most("wind.frequency", self.frequency, WIND_FREQUENCY_MAX, "Hz")
-        _finite("wind.phase", self.phase)
-        _finite("wind.direction", self.direction)
-        object.__setattr__(self, "mean", _vector3("wind.mean", self.mean))
-        _at_most("|wind.mean|", float(np.linalg.norm(self.mean)), WIND_SPEED_MAX, "m/s")
+    def check(self) -> None:
+        _speed_at_most("mean", float(np.linalg.norm(self.mean)), "|mean|")
 
     def sample(self, rng: np.random.Generator, duration: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
         return _wind_vector(self.mean, self.amplitude, self.frequency, self.phase, self.direction), _NO_GUSTS.copy()
@@ -169,11 +132,11 @@ class SinusoidWind:
 
 def paper_wind(amplitude: float) -> SinusoidWind:
     """The paper's disturbance (Section 4): along X_R, 0.5 Hz, starting at phase 0, no mean."""
-    return SinusoidWind(amplitude=float(amplitude), frequency=PAPER_FREQUENCY, phase=0.0, direction=0.0)
+    return SinusoidWind(amplitude=amplitude, frequency=PAPER_FREQUENCY, phase=0.0, direction=0.0)
 
 
 @dataclass(frozen=True)
-class RandomSinusoidWind:
+class RandomSinusoidWind(Section):
     """One sinusoid per episode with uniformly drawn parameters, plus an optional random mean.
 
     Each range is ``(low, high)`` (a single number fixes the value). Per episode, in this order:
@@ -182,26 +145,16 @@ class RandomSinusoidWind:
     does not depend on which ranges are degenerate. ``mean`` (3,) m/s is added on top.
     """
 
-    amplitude: tuple[float, float] = (0.0, 10.0)
-    frequency: tuple[float, float] = (0.2, 1.0)
-    phase: tuple[float, float] = (0.0, 2.0 * math.pi)
-    direction: tuple[float, float] = (0.0, 2.0 * math.pi)
-    mean_speed: tuple[float, float] = (0.0, 0.0)
-    mean_direction: tuple[float, float] = (0.0, 2.0 * math.pi)
-    mean: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    amplitude: tuple[float, float] = span((0.0, 10.0), ge=0.0, le=WIND_SPEED_MAX, unit=" m/s")
+    frequency: tuple[float, float] = span((0.2, 1.0), ge=0.0, le=WIND_FREQUENCY_MAX, unit=" Hz")
+    phase: tuple[float, float] = span((0.0, 2.0 * math.pi))
+    direction: tuple[float, float] = span((0.0, 2.0 * math.pi))
+    mean_speed: tuple[float, float] = span((0.0, 0.0), ge=0.0)
+    mean_direction: tuple[float, float] = span((0.0, 2.0 * math.pi))
+    mean: tuple[float, float, float] = vector((0.0, 0.0, 0.0))
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "amplitude", _range("wind.amplitude", self.amplitude, low=0.0))
-        object.__setattr__(self, "frequency", _range("wind.frequency", self.frequency, low=0.0))
-        object.__setattr__(self, "phase", _range("wind.phase", self.phase))
-        object.__setattr__(self, "direction", _range("wind.direction", self.direction))
-        object.__setattr__(self, "mean_speed", _range("wind.mean_speed", self.mean_speed, low=0.0))
-        object.__setattr__(self, "mean_direction", _range("wind.mean_direction", self.mean_direction))
-        object.__setattr__(self, "mean", _vector3("wind.mean", self.mean))
-        _at_most("wind.amplitude", self.amplitude[1], WIND_SPEED_MAX, "m/s")
-        _at_most("wind.frequency", self.frequency[1], WIND_FREQUENCY_MAX, "Hz")
-        _at_most("wind.mean_speed + |wind.mean|", self.mean_speed[1] + float(np.linalg.norm(self.mean)),
-                 WIND_SPEED_MAX, "m/s")
+    def check(self) -> None:
+        _speed_at_most("mean_speed", self.mean_speed[1] + float(np.linalg.norm(self.mean)), "its high end + |mean|")
 
     def sample(self, rng: np.random.Generator, duration: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
         u = rng.uniform(size=6)
@@ -219,7 +172,7 @@ GUST_DT_MIN = 1e-3  # s, the finest gust sample spacing accepted
 
 
 @dataclass(frozen=True)
-class DrydenWind:
+class DrydenWind(Section):
     """``base`` plus Dryden turbulence (MIL-HDBK-1797 low altitude, ``physics/dryden.py``).
 
     wind_speed_20ft: W20 in m/s, sets the intensities (7.7 light, 15.4 moderate, 23.2 severe).
@@ -232,28 +185,13 @@ class DrydenWind:
     turbulence (``5 * n_samples`` normals).
     """
 
-    base: Any = field(default_factory=NoWind)
-    wind_speed_20ft: float = TURBULENCE_LEVELS["light"]
-    altitude: float = 10.0
-    airspeed: float | None = None
-    dt: float = 0.01
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.base, WindSpec) or isinstance(self.base, type):
-            raise ValueError(f"turbulence base must be a wind spec with .sample(rng, duration), got {self.base!r}")
-        if _finite("turbulence.wind_speed_20ft", self.wind_speed_20ft) < 0.0:
-            raise ValueError(f"turbulence.wind_speed_20ft must be >= 0, got {self.wind_speed_20ft!r}")
-        _at_most("turbulence.wind_speed_20ft", self.wind_speed_20ft, WIND_SPEED_MAX, "m/s")
-        if _finite("turbulence.altitude", self.altitude) <= 0.0:
-            raise ValueError(f"turbulence.altitude must be > 0, got {self.altitude!r}")
-        if self.airspeed is not None and _finite("turbulence.airspeed", self.airspeed) < 0.0:
-            raise ValueError(f"turbulence.airspeed must be >= 0, got {self.airspeed!r}")
-        if self.airspeed is not None:
-            _at_most("turbulence.airspeed", self.airspeed, WIND_SPEED_MAX, "m/s")
-        if _finite("turbulence.dt", self.dt) < GUST_DT_MIN:
-            # the simulator steps at 2 ms and interpolates the gusts linearly: finer samples add
-            # nothing but memory and reset time (1e-7 s asked for 10^8 samples per episode)
-            raise ValueError(f"turbulence.dt must be >= {GUST_DT_MIN} s (the physics step is 0.002 s), got {self.dt!r}")
+    base: Any = custom(_wind_spec, default_factory=NoWind)
+    wind_speed_20ft: float = number(TURBULENCE_LEVELS["light"], ge=0.0, le=WIND_SPEED_MAX, unit=" m/s")
+    altitude: float = number(10.0, gt=0.0)
+    airspeed: float | None = number(None, ge=0.0, le=WIND_SPEED_MAX, unit=" m/s", optional=True)
+    # the simulator steps at 2 ms and interpolates the gusts linearly: finer samples add nothing but
+    # memory and reset time (1e-7 s asked for 10^8 samples per episode)
+    dt: float = number(0.01, ge=GUST_DT_MIN, unit=" s", low_note="the physics step is 0.002 s")
 
     def sample(self, rng: np.random.Generator, duration: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
         w, _ = self.base.sample(rng, duration)
@@ -277,28 +215,64 @@ _SPEC_TYPES = {
     "none": NoWind,
     "sinusoid": SinusoidWind,
     "random": RandomSinusoidWind,
+    "paper": SinusoidWind,  # only 'amplitude': the rest is the paper's
 }
 
 
-def _from_dict(name: str, data: dict) -> Any:
+def _from_table(data: Any) -> Any:
+    """``{"type": ..., **fields}``: a wind spec of that type (the path of an error is below ``wind``)."""
     data = dict(data)
     kind = data.pop("type", None)
-    if kind == "paper":
-        if set(data) - {"amplitude"}:
-            raise ValueError(f"{name}: a 'paper' wind takes only 'amplitude', got {sorted(data)}")
-        return paper_wind(_finite(f"{name}.amplitude", data.get("amplitude", 9.0)))
     if kind not in _SPEC_TYPES:
-        raise ValueError(f"{name}: 'type' must be one of {sorted(_SPEC_TYPES) + ['paper']}, got {kind!r}")
-    cls = _SPEC_TYPES[kind]
-    known = {f.name for f in fields(cls)}
-    for key in data:
-        if key not in known:
-            raise ValueError(f"{name}: unknown key {key!r} for a {kind!r} wind; known: {sorted(known)}")
-    return cls(**data)
+        raise ConfigError(f"must be one of {', '.join(map(repr, sorted(_SPEC_TYPES)))}, got {kind!r}", "type")
+    if kind == "paper":
+        return build(SinusoidWind, {"amplitude": 9.0, **data}, frequency=PAPER_FREQUENCY, phase=0.0, direction=0.0,
+                     mean=(0.0, 0.0, 0.0))
+    return build(_SPEC_TYPES[kind], data)
+
+
+def _wind(wind: Any) -> Any:
+    if wind is None or (isinstance(wind, str) and wind.lower() in ("none", "calm")):
+        return NoWind()
+    if isinstance(wind, str):
+        key = wind.lower()
+        if key == "random":
+            return RandomSinusoidWind()
+        if key.startswith("paper-"):
+            try:
+                amp = float(key[len("paper-"):])
+            except ValueError:
+                raise ConfigError(f"expected 'paper-<amplitude m/s>' such as 'paper-9', got {wind!r}") from None
+            return paper_wind(amp)
+        raise ConfigError(f"unknown wind {wind!r}; use 'random', 'none', 'paper-3/5/7/9', a number, a table or a wind spec")
+    if isinstance(wind, (int, float)) and not isinstance(wind, bool):
+        return paper_wind(wind)
+    if isinstance(wind, dict):
+        return _from_table(wind)
+    if isinstance(wind, WindSpec) and not isinstance(wind, type):
+        return wind
+    raise ConfigError(f"expected a string, number, table or an object with sample(rng, duration), got {wind!r}")
+
+
+def _turbulence(turbulence: Any, base: Any) -> Any:
+    if turbulence is None or turbulence is False:
+        return base
+    if isinstance(turbulence, DrydenWind):
+        return dataclasses.replace(turbulence, base=base)
+    if isinstance(turbulence, str):
+        if turbulence.lower() not in TURBULENCE_LEVELS:
+            raise ConfigError(f"expected one of {', '.join(map(repr, TURBULENCE_LEVELS))}, got {turbulence!r}")
+        return DrydenWind(base=base, wind_speed_20ft=TURBULENCE_LEVELS[turbulence.lower()])
+    if isinstance(turbulence, (int, float)) and not isinstance(turbulence, bool):
+        return DrydenWind(base=base, wind_speed_20ft=turbulence)
+    if isinstance(turbulence, dict):
+        return build(DrydenWind, turbulence, base=base)
+    raise ConfigError(f"expected None, 'light', 'moderate', 'severe', a number, a table or DrydenWind, got {turbulence!r}")
 
 
 def make_wind(wind: Any = "random", turbulence: Any = None) -> Any:
-    """A wind spec from the env keywords.
+    """A wind spec from the env keywords; a bad value raises ``ConfigError`` with its path
+    (``wind.amplitude``, ``turbulence.dt``, ...).
 
     ``wind``: a spec object (anything with ``sample(rng, duration)``); ``None`` / ``"none"`` /
     ``"calm"``; ``"random"`` (:class:`RandomSinusoidWind` defaults); ``"paper-3"``, ``"paper-5"``,
@@ -309,46 +283,11 @@ def make_wind(wind: Any = "random", turbulence: Any = None) -> Any:
     (W20, m/s); a dict of :class:`DrydenWind` fields (without ``base``); or a :class:`DrydenWind`
     (its own base is replaced by ``wind``).
     """
-    if wind is None or (isinstance(wind, str) and wind.lower() in ("none", "calm")):
-        spec: Any = NoWind()
-    elif isinstance(wind, str):
-        key = wind.lower()
-        if key == "random":
-            spec = RandomSinusoidWind()
-        elif key.startswith("paper-"):
-            try:
-                amp = float(key[len("paper-"):])
-            except ValueError:
-                raise ValueError(f"wind: expected 'paper-<amplitude m/s>' such as 'paper-9', got {wind!r}") from None
-            spec = paper_wind(_finite("wind amplitude", amp))
-        else:
-            raise ValueError(
-                f"wind: unknown wind {wind!r}; use 'random', 'none', 'paper-3/5/7/9', a number, a dict or a wind spec"
-            )
-    elif isinstance(wind, (int, float)) and not isinstance(wind, bool):
-        spec = paper_wind(_finite("wind", wind))
-    elif isinstance(wind, dict):
-        spec = _from_dict("wind", wind)
-    elif isinstance(wind, WindSpec) and not isinstance(wind, type):
-        spec = wind
-    else:
-        raise ValueError(f"wind: expected a string, number, dict or an object with sample(rng, duration), got {wind!r}")
-
-    if turbulence is None or turbulence is False:
-        return spec
-    if isinstance(turbulence, DrydenWind):
-        return DrydenWind(base=spec, wind_speed_20ft=turbulence.wind_speed_20ft, altitude=turbulence.altitude,
-                          airspeed=turbulence.airspeed, dt=turbulence.dt)
-    if isinstance(turbulence, str):
-        if turbulence.lower() not in TURBULENCE_LEVELS:
-            raise ValueError(f"turbulence: expected one of {sorted(TURBULENCE_LEVELS)}, got {turbulence!r}")
-        return DrydenWind(base=spec, wind_speed_20ft=TURBULENCE_LEVELS[turbulence.lower()])
-    if isinstance(turbulence, (int, float)) and not isinstance(turbulence, bool):
-        return DrydenWind(base=spec, wind_speed_20ft=_finite("turbulence", turbulence))
-    if isinstance(turbulence, dict):
-        known = {f.name for f in fields(DrydenWind)} - {"base"}
-        for key in turbulence:
-            if key not in known:
-                raise ValueError(f"turbulence: unknown key {key!r}; known: {sorted(known)}")
-        return DrydenWind(base=spec, **turbulence)
-    raise ValueError(f"turbulence: expected None, 'light', 'moderate', 'severe', a number, a dict or DrydenWind, got {turbulence!r}")
+    try:
+        spec = _wind(wind)
+    except ConfigError as exc:
+        raise exc.within("wind") from None
+    try:
+        return _turbulence(turbulence, spec)
+    except ConfigError as exc:
+        raise exc.within("turbulence") from None
