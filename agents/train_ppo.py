@@ -35,6 +35,7 @@ A mistake in what the command is given (config, paths, a model that cannot be lo
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -42,11 +43,13 @@ import re
 import shutil
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from tmav_gym.config import ConfigError
+from tmav_gym.config import ConfigError, Rule, Section, check_keys, custom, flag, integer, load, number, table, text
 
 try:
     from agents.policy import (USER_ERRORS, check_layout, load_model, load_normalization, read_record,
@@ -56,93 +59,118 @@ except ImportError:  # run as a script: python agents/train_ppo.py
     from agents.policy import (USER_ERRORS, check_layout, load_model, load_normalization, read_record,
                                require_train_extra)
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
 # Seeds: training envs use TRAIN_SEED_BASE * run_seed + i; evaluation during training uses the
 # VALIDATION block; ``evaluate.py`` reports on the TEST block. The blocks never overlap.
 TRAIN_SEED_BASE = 1_000
 VALIDATION_SEED = 5_000_000
 TEST_SEED = 10_000_000
 
-PPO_DEFAULTS = {
-    "total_timesteps": 1_000_000,
-    "num_envs": 64,
-    "n_steps": 128,
-    "batch_size": 4096,
-    "n_epochs": 5,
-    "learning_rate": 3e-4,
-    "gamma": 0.99,
-    "gae_lambda": 0.95,
-    "clip_range": 0.2,
-    "ent_coef": 0.0,
-    "vf_coef": 0.5,
-    "max_grad_norm": 0.5,
-    "normalize_advantage": True,
-    "log_std_init": -1.0,
+def _layers(value: Any) -> list[int]:
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(f"must be a list of layer sizes, got {value!r}")
+    size = Rule("integer", gt=0)
+    out = []
+    for i, n in enumerate(value):
+        try:
+            out.append(size.read(n))
+        except ConfigError as exc:
+            raise exc.within(f"[{i}]") from None
+    return out
+
+
+def _net_arch(value: Any) -> list[int] | dict[str, list[int]]:
+    """A list: the policy and the value function have the same hidden layers; a table
+    ``{pi = [...], vf = [...]}``: each its own (``[]`` = linear in the normalised observation)."""
+    if not isinstance(value, dict):
+        return _layers(value)
+    check_keys(value, ("pi", "vf"))
+    out = {}
+    for key, layers in value.items():
+        try:
+            out[key] = _layers(layers)
+        except ConfigError as exc:
+            raise exc.within(key) from None
+    return out
+
+
+@dataclass(frozen=True)
+class PPOParams(Section):
+    """The ``[ppo]`` table: stable-baselines3 PPO's hyperparameters and what this trainer adds."""
+
+    total_timesteps: int = integer(1_000_000, gt=0)  # env steps the model has at the end
+    num_envs: int = integer(64, gt=0)
+    n_steps: int = integer(128, gt=0)  # steps per env per rollout
+    batch_size: int = integer(4096, gt=0)
+    n_epochs: int = integer(5, gt=0)
+    learning_rate: float = number(3e-4, gt=0.0)
+    gamma: float = number(0.99, gt=0.0, le=1.0)
+    gae_lambda: float = number(0.95, ge=0.0, le=1.0)
+    clip_range: float = number(0.2, gt=0.0)
+    ent_coef: float = number(0.0, ge=0.0)
+    vf_coef: float = number(0.5, ge=0.0)
+    max_grad_norm: float = number(0.5, gt=0.0)
+    normalize_advantage: bool = flag(True)
+    log_std_init: float = number(-1.0)
     # generalised state-dependent exploration (gSDE): noise that is a function of the state, redrawn
     # every sde_sample_freq steps (-1: once per rollout), instead of white noise at every step
-    "use_sde": False,
-    "sde_sample_freq": -1,
-    "net_arch": [64, 64],
-    "device": "cpu",
+    use_sde: bool = flag(False)
+    sde_sample_freq: int = integer(-1, ge=-1)
+    net_arch: list[int] | dict[str, list[int]] = custom(_net_arch, default_factory=lambda: [64, 64])
+    device: str = text("cpu")
     # env-steps at the start during which only the value function learns (the policy stays the
     # initial one: a near-zero residual, or exactly the paper's controller with zero_init_action),
     # so the first policy updates follow a fitted critic instead of an untrained one
-    "critic_warmup_steps": 0,
+    critic_warmup_steps: int = integer(0, ge=0)
     # start the policy's mean action at exactly 0 (the action layer's weights and bias zeroed; SB3
     # starts them small, not zero): in residual mode the initial policy is the paper's controller
-    "zero_init_action": False,
+    zero_init_action: bool = flag(False)
     # the policy sees the last k (normalised) observations: memory a feedforward net lacks, e.g. to
     # integrate an error as the paper's controller with integral action does; 1 = the current only
-    "frame_stack": 1,
-}
-RUN_DEFAULTS = {"seed": 0, "eval_every": 100_000, "eval_episodes": 64, "checkpoint_every": 250_000, "name": None}
-# [ppo] / [run] values that must be > 0
-POSITIVE = {"total_timesteps", "num_envs", "n_steps", "batch_size", "n_epochs", "learning_rate", "frame_stack",
-            "eval_every", "eval_episodes", "checkpoint_every"}
-# a [ppo] / [run] value is of its default's kind: default's type -> (accepted types, what to say)
-KINDS = {bool: ((bool,), "true or false"), int: ((int,), "an integer"), float: ((int, float), "a number"),
-         str: ((str,), "a string"), type(None): ((str,), "a string"),
-         list: ((list, dict), "a list of layer sizes or a table {pi = [...], vf = [...]}")}
+    frame_stack: int = integer(1, gt=0)
+
+
+@dataclass(frozen=True)
+class RunParams(Section):
+    """The ``[run]`` table: seed, evaluation and checkpoint intervals (env steps), the run's name."""
+
+    seed: int = integer(0, ge=0)
+    eval_every: int = integer(100_000, gt=0)
+    eval_episodes: int = integer(64, gt=0)
+    checkpoint_every: int = integer(250_000, gt=0)
+    name: str | None = text(None, optional=True)  # None: the config file's stem without "train_"
+
+
+def _env_table(value: Any) -> dict:
+    """The ``[env]`` table: TetheredHover keywords (and ``config``); their values are read by the env."""
+    from tmav_gym.envs import DEFAULTS as ENV_DEFAULTS
+
+    if not isinstance(value, dict):
+        raise ConfigError(f"must be a table, got {value!r}")
+    check_keys(value, ["config", *ENV_DEFAULTS])
+    return dict(value)
+
+
+@dataclass(frozen=True)
+class TrainConfig(Section):
+    env: dict = custom(_env_table, default_factory=dict)
+    ppo: PPOParams = table(PPOParams)
+    run: RunParams = table(RunParams)
 
 
 def load_train_config(path: str | Path) -> dict:
-    """``[env]`` (TetheredHover keywords), ``[ppo]`` and ``[run]`` tables. An unknown section or key,
-    a value of the wrong kind or a bad env value raises ``ConfigError`` naming it."""
-    from tmav_gym.envs import DEFAULTS as ENV_DEFAULTS
+    """``[env]`` (TetheredHover keywords), ``[ppo]`` and ``[run]`` tables as dicts. An unknown section
+    or key, a value of the wrong kind or a bad env value raises ``ConfigError`` naming the file and
+    the key's path (``FILE: ppo.batch_size: must be > 0, got 0``)."""
     from tmav_gym.envs._settings import build_settings
 
-    with open(path, "rb") as fh:
-        try:
-            raw = tomllib.load(fh)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{path}: not valid TOML ({exc})") from exc
-    unknown = set(raw) - {"env", "ppo", "run"}
-    if unknown:
-        raise ConfigError(f"{path}: unknown section(s) {sorted(unknown)}; known: env, ppo, run")
-    cfg = {"env": dict(raw.get("env", {})), "ppo": dict(PPO_DEFAULTS), "run": dict(RUN_DEFAULTS)}
-    for key in cfg["env"]:
-        if key != "config" and key not in ENV_DEFAULTS:
-            raise ConfigError(f"{path}: unknown key env.{key}; known: config, {', '.join(sorted(ENV_DEFAULTS))}")
-    for section in ("ppo", "run"):
-        for key, value in raw.get(section, {}).items():
-            if key not in cfg[section]:
-                raise ConfigError(f"{path}: unknown key {section}.{key}; known: {', '.join(cfg[section])}")
-            types, kind = KINDS[type(cfg[section][key])]
-            if not isinstance(value, types) or (isinstance(value, bool) and bool not in types):
-                raise ConfigError(f"{path}: {section}.{key} must be {kind}, got {value!r}")
-            if key in POSITIVE and not value > 0:
-                raise ConfigError(f"{path}: {section}.{key} must be > 0, got {value!r}")
-            cfg[section][key] = value
+    cfg = load(TrainConfig, path)
     try:  # the env's own checks of its values, before anything is trained or written
-        build_settings(**cfg["env"])
-    except ValueError as exc:
-        raise ConfigError(f"{path}: {exc}") from exc
-    cfg["run"]["name"] = cfg["run"]["name"] or Path(path).stem.removeprefix("train_")
-    return cfg
+        build_settings(**cfg.env)
+    except ConfigError as exc:
+        raise (exc if exc.source else exc.within("env").in_file(path)) from None
+    run = dataclasses.asdict(cfg.run)
+    run["name"] = run["name"] or Path(path).stem.removeprefix("train_")
+    return {"env": dict(cfg.env), "ppo": dataclasses.asdict(cfg.ppo), "run": run}
 
 
 CHECKPOINT = re.compile(r"ppo_(\d+)_steps\.zip")  # CheckpointCallback's names, beside ppo_vecnormalize_N_steps.pkl

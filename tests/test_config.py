@@ -4,19 +4,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
+import pickle
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from tmav_gym.config import ConfigError, SimConfig, from_dict, load_config, to_dict
+from tmav_gym.config import (ConfigError, Section, SimConfig, TetherParams, build, from_dict, load_config, load_toml,
+                             number, span, table, to_dict, vector)
 from tmav_gym.physics import params as P
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
@@ -76,8 +72,7 @@ def test_paper_toml_is_the_default_config():
 
 
 def test_paper_toml_writes_every_key_out():
-    with (CONFIGS / "paper.toml").open("rb") as fh:
-        data = tomllib.load(fh)
+    data = load_toml(CONFIGS / "paper.toml")
     expected = to_dict(SimConfig())
     assert set(data) == set(expected)
     for section, values in expected.items():
@@ -86,6 +81,7 @@ def test_paper_toml_writes_every_key_out():
 
 
 def test_accurate_toml_only_switches_the_integrator():
+    assert load_toml(CONFIGS / "accurate.toml") == {"sim": {"integrator": "accurate"}}  # only what differs
     cfg = load_config(CONFIGS / "accurate.toml")
     assert cfg.sim.integrator == "accurate"
     assert cfg == SimConfig().replace(sim={"integrator": "accurate"})
@@ -152,9 +148,91 @@ def test_bad_values_raise_from_dicts_and_replace():
 def test_invalid_toml_is_a_config_error(tmp_path):
     with pytest.raises(ConfigError, match="c.toml"):
         load_config(_write(tmp_path, "[vehicle\nmass = 2\n"))
+    with pytest.raises(ConfigError, match="nothing.toml: config file not found"):
+        load_config(tmp_path / "nothing.toml")
 
 
 def test_partial_file_keeps_other_defaults(tmp_path):
     cfg = load_config(_write(tmp_path, "tethered = false\n[tether]\nn_nodes = 17\n[sim]\nsim_dt = 0.001\n"))
     assert cfg.tethered is False and cfg.tether.n_nodes == 17 and cfg.sim.sim_dt == 0.001
     assert cfg.vehicle == SimConfig().vehicle and cfg.controller == SimConfig().controller
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("[tether]\nyoung_modulus = -1\n", "tether.young_modulus: must be > 0 Pa, got -1"),
+        ("[tether]\nyoung_modulus = 2e15\n", "tether.young_modulus: must be at most 1e+12 Pa (stiffer than any cable"),
+        ("[tether]\nn_nodes = 1\n", "tether.n_nodes: must be >= 2 (anchor and vehicle), got 1"),
+        ("[tether]\nn_node = 9\n", "tether.n_node: unknown key; known: damping, diameter"),
+        ("[vehicle]\ninertia = [0.06, 0.0, 0.1]\n", "vehicle.inertia[1]: must be > 0, got 0.0"),
+        ("[vehicle]\ninertia = [0.06, 0.07]\n", "vehicle.inertia: must be 3 numbers, got [0.06, 0.07]"),
+        ("[vehicle]\nmass = inf\n", "vehicle.mass: must be finite, got inf"),
+        ("[controller]\nf_min = 50.0\n", "controller.f_min: must be below f_max = 40.0 N, got 50.0"),
+        ("[sim]\nintegrator = \"rk4\"\n", "sim.integrator: must be one of 'fixed', 'accurate', got 'rk4'"),
+        ("[sim]\nsubsteps = true\n", "sim.substeps: must be an integer, got True"),
+        ("tethered = 1\n", "tethered: must be true or false, got 1"),
+        ("vehicle = 3\n", "vehicle: must be a table, got 3"),
+    ],
+)
+def test_an_error_says_the_file_the_keys_path_and_the_reason(tmp_path, text, message):
+    path = _write(tmp_path, text)
+    with pytest.raises(ConfigError) as exc:
+        load_config(path)
+    assert str(exc.value).startswith(f"{path}: {message}"), str(exc.value)
+    assert "\n" not in str(exc.value)
+
+
+def test_defaults_are_built_per_instance():
+    @dataclasses.dataclass(frozen=True)
+    class Inner(Section):
+        span_m: tuple[float, float] = span((0.0, 1.0), ge=0.0)
+
+    @dataclasses.dataclass(frozen=True)
+    class Outer(Section):
+        inner: Inner = table(Inner)
+        point: tuple[float, float, float] = vector(2.0, scalar=True)
+
+    a, b = Outer(), Outer()
+    assert a.inner == b.inner and a.point == (2.0, 2.0, 2.0)
+    assert a.inner is not b.inner  # each instance gets its own table
+    assert SimConfig().tether is not SimConfig().tether
+    assert build(Outer, {"inner": {"span_m": 3}}).inner.span_m == (3.0, 3.0)  # one number: (x, x)
+    with pytest.raises(ConfigError, match=r"^inner\.span_m: must have low <= high, got \[2, 1\]$"):
+        build(Outer, {"inner": {"span_m": [2, 1]}})
+    with pytest.raises(ConfigError, match=r"^inner\.span_m: must be >= 0, got \[-1, 1\]$"):
+        build(Outer, {"inner": {"span_m": [-1, 1]}})
+    with pytest.raises(ConfigError, match=r"^point\[2\]: must be a number, got 'x'$"):
+        build(Outer, {"point": [1, 2, "x"]})
+
+
+def test_a_field_without_a_default_must_be_given():
+    @dataclasses.dataclass(frozen=True)
+    class Needs(Section):
+        radius_m: float = number(ge=0.0)
+
+    assert build(Needs, {"radius_m": 2}).radius_m == 2.0
+    with pytest.raises(ConfigError, match=r"^radius_m: missing"):
+        build(Needs, {})
+
+
+def test_values_are_stored_in_one_form():
+    cfg = from_dict({"vehicle": {"mass": 2, "inertia": np.array([1, 2, 3])}, "tether": {"n_nodes": np.int64(5)}})
+    assert type(cfg.vehicle.mass) is float and cfg.vehicle.inertia == (1.0, 2.0, 3.0)
+    assert type(cfg.tether.n_nodes) is int
+    assert TetherParams(n_nodes=5) == cfg.tether and hash(TetherParams(n_nodes=5)) == hash(cfg.tether)
+
+
+def test_a_config_error_keeps_its_parts_through_pickling():
+    err = ConfigError("must be > 0, got -1", "young_modulus").within("tether").in_file("x.toml")
+    assert str(err) == "x.toml: tether.young_modulus: must be > 0, got -1"
+    back = pickle.loads(pickle.dumps(err))
+    assert (back.reason, back.path, back.source, str(back)) == (err.reason, err.path, err.source, str(err))
+    assert isinstance(back, ValueError)
+
+
+def test_only_the_config_layer_reads_toml():
+    root = Path(__file__).resolve().parents[1]
+    readers = sorted(str(p.relative_to(root)) for folder in ("tmav_gym", "agents", "benchmarks")
+                     for p in (root / folder).rglob("*.py") if "tomllib" in p.read_text())
+    assert readers == ["tmav_gym/config.py"]

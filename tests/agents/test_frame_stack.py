@@ -31,7 +31,7 @@ def _env(policy, num_envs, seed, **kwargs):
 def test_a_bad_frame_stack_is_refused(tmp_path, value, message):
     cfg = tmp_path / "x.toml"
     cfg.write_text(f"[ppo]\nframe_stack = {json.dumps(value)}\n")
-    with pytest.raises(ConfigError, match=f"ppo.frame_stack {message}"):
+    with pytest.raises(ConfigError, match=f"ppo.frame_stack: {message}"):
         load_train_config(cfg)
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -47,6 +49,30 @@ def test_a_tether_stiffer_than_any_cable_is_refused():
     with pytest.raises(ConfigError, match=r"^config\.tether\.young_modulus: must be at most 1e\+12 Pa"):
         TetheredHoverEnv(config={"tether": {"young_modulus": 2e15}})
     TetheredHoverEnv(config={"tether": {"young_modulus": 2e11}})  # steel
+
+
+def test_a_bad_value_names_its_path_and_the_file_it_came_from(tmp_path):
+    path = tmp_path / "env_x.toml"
+    path.write_text('[tether]\nn_nodes = 5\n[env]\nctrl_dt = 0.003\nwind = "paper-9"\n')
+    with pytest.raises(ConfigError, match=rf"^{re.escape(str(path))}: env\.ctrl_dt: must be a positive multiple"):
+        TetheredHoverEnv(config=path)
+    assert TetheredHoverEnv(config=path, ctrl_dt=0.02).max_steps == 500  # an explicit keyword replaces the file's
+    with pytest.raises(ConfigError, match=r"^ctrl_dt: must be a positive multiple of the physics step"):
+        TetheredHoverEnv(ctrl_dt=0.003)
+    with pytest.raises(ConfigError, match=r"^config\.env\.wind\.amplitude: must be at most 50 m/s, got 60\.0$"):
+        TetheredHoverEnv(config={"env": {"wind": 60.0}})
+    with pytest.raises(ConfigError, match=r"^config\.tether\.length: must be > 0, got 0\.0$"):
+        TetheredHoverEnv(config={"tether": {"length": 0.0}})
+    with pytest.raises(ConfigError, match=r"^sensor_noise\.gps: unknown key; known: angular_velocity"):
+        TetheredHoverEnv(sensor_noise={"gps": 1.0})
+    with pytest.raises(ConfigError, match=r"^target\[1\]: must be finite, got nan$"):
+        TetheredHoverEnv(target=(0.0, float("nan"), 8.0))
+    with pytest.raises(ConfigError, match=r"^target_range\.height: must be above floor_height = 0\.5 m"):
+        TetheredHoverEnv(tethered=False, target_range={"height": (0.2, 1.0), "radius": 1.0})
+    with pytest.raises(ConfigError, match=r"^wind\.type: must be one of 'none', 'paper', 'random', 'sinusoid'"):
+        TetheredHoverEnv(wind={"type": "gale"})
+    with pytest.raises(TypeError, match="not_a_keyword"):  # an unknown keyword stays a TypeError
+        TetheredHoverEnv(not_a_keyword=1)
 
 
 # ---- the start state: the tether moves with the vehicle ---------------------------------------
