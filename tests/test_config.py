@@ -1,20 +1,25 @@
-"""The typed configuration: the paper's values as defaults, the TOML files, and errors naming the key."""
+"""The typed configuration layer: the paper's values as defaults, every shipped TOML file loading, and errors
+naming the file, the key's path and the reason (simulator, env and training tables)."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
 import pickle
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from agents.train_ppo import load_train_config
 from tmav_gym.config import (ConfigError, Section, SimConfig, TetherParams, build, from_dict, load_config, load_toml,
                              number, span, table, to_dict, vector)
+from tmav_gym.envs._settings import build_settings
 from tmav_gym.physics import params as P
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
 
 # Table 1 (octocopter) and Table 2 (tether) of the paper, and Section 4 (controller).
 TABLE1 = {"mass": 2.132, "gravity": 9.796, "frame_area": 0.0185, "frame_drag_coefficient": 0.98}
@@ -96,8 +101,8 @@ def test_dict_round_trip_and_replace():
     assert SimConfig().replace(tethered=False).tethered is False
 
 
-def _write(tmp_path: Path, text: str) -> Path:
-    path = tmp_path / "c.toml"
+def _write(tmp_path: Path, text: str, name: str = "c.toml") -> Path:
+    path = tmp_path / name
     path.write_text(text)
     return path
 
@@ -159,26 +164,39 @@ def test_partial_file_keeps_other_defaults(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "text, message",
+    "loader, text, message",
     [
-        ("[tether]\nyoung_modulus = -1\n", "tether.young_modulus: must be > 0 Pa, got -1"),
-        ("[tether]\nyoung_modulus = 2e15\n", "tether.young_modulus: must be at most 1e+12 Pa (stiffer than any cable"),
-        ("[tether]\nn_nodes = 1\n", "tether.n_nodes: must be >= 2 (anchor and vehicle), got 1"),
-        ("[tether]\nn_node = 9\n", "tether.n_node: unknown key; known: damping, diameter"),
-        ("[vehicle]\ninertia = [0.06, 0.0, 0.1]\n", "vehicle.inertia[1]: must be > 0, got 0.0"),
-        ("[vehicle]\ninertia = [0.06, 0.07]\n", "vehicle.inertia: must be 3 numbers, got [0.06, 0.07]"),
-        ("[vehicle]\nmass = inf\n", "vehicle.mass: must be finite, got inf"),
-        ("[controller]\nf_min = 50.0\n", "controller.f_min: must be below f_max = 40.0 N, got 50.0"),
-        ("[sim]\nintegrator = \"rk4\"\n", "sim.integrator: must be one of 'fixed', 'accurate', got 'rk4'"),
-        ("[sim]\nsubsteps = true\n", "sim.substeps: must be an integer, got True"),
-        ("tethered = 1\n", "tethered: must be true or false, got 1"),
-        ("vehicle = 3\n", "vehicle: must be a table, got 3"),
+        (load_config, "[tether]\nyoung_modulus = -1\n", "tether.young_modulus: must be > 0 Pa, got -1"),
+        (load_config, "[tether]\nyoung_modulus = 2e15\n", "tether.young_modulus: must be at most 1e+12 Pa (stiffer than any cable"),
+        (load_config, "[tether]\nn_nodes = 1\n", "tether.n_nodes: must be >= 2 (anchor and vehicle), got 1"),
+        (load_config, "[tether]\nn_node = 9\n", "tether.n_node: unknown key; known: damping, diameter"),
+        (load_config, "[vehicle]\ninertia = [0.06, 0.0, 0.1]\n", "vehicle.inertia[1]: must be > 0, got 0.0"),
+        (load_config, "[vehicle]\ninertia = [0.06, 0.07]\n", "vehicle.inertia: must be 3 numbers, got [0.06, 0.07]"),
+        (load_config, "[vehicle]\nmass = inf\n", "vehicle.mass: must be finite, got inf"),
+        (load_config, "[controller]\nf_min = 50.0\n", "controller.f_min: must be below f_max = 40.0 N, got 50.0"),
+        (load_config, "[sim]\nintegrator = \"rk4\"\n", "sim.integrator: must be one of 'fixed', 'accurate', got 'rk4'"),
+        (load_config, "[sim]\nsubsteps = true\n", "sim.substeps: must be an integer, got True"),
+        (load_config, "tethered = 1\n", "tethered: must be true or false, got 1"),
+        (load_config, "vehicle = 3\n", "vehicle: must be a table, got 3"),
+        (load_train_config, "[ppo]\nbatch_sise = 4096\n", "ppo.batch_sise: unknown key; known: batch_size,"),
+        (load_train_config, "[ppo]\nbatch_size = 0\n", "ppo.batch_size: must be > 0, got 0"),
+        (load_train_config, "[ppo]\ngamma = 1.5\n", "ppo.gamma: must be at most 1, got 1.5"),
+        (load_train_config, "[ppo]\nlearning_rate = \"fast\"\n", "ppo.learning_rate: must be a number, got 'fast'"),
+        (load_train_config, "[ppo]\nnet_arch = { pi = [64, 0] }\n", "ppo.net_arch.pi[1]: must be > 0, got 0"),
+        (load_train_config, "[ppo]\nnet_arch = { qf = [64] }\n", "ppo.net_arch.qf: unknown key; known: pi, vf"),
+        (load_train_config, "[run]\nname = 3\n", "run.name: must be a string, got 3"),
+        (load_train_config, "[runs]\nseed = 1\n", "runs: unknown key; known: env, ppo, run"),
+        (load_train_config, "[env]\nctrl_dt = 0.003\n", "env.ctrl_dt: must be a positive multiple of the physics step"),
+        (load_train_config, "[env]\nwindd = 3\n", "env.windd: unknown key"),
+        (load_train_config, "[env]\nwind = { type = \"random\", amplitude = [5.0, 1.0] }\n", "env.wind.amplitude: must have low <= high"),
+        (load_train_config, "[env]\nturbulence = { dt = 1e-7 }\n", "env.turbulence.dt: must be >= 0.001 s"),
+        (load_train_config, "[env]\ntarget_range = { height = [8.0, 9.0] }\n", "env.target_range.radius: missing"),
     ],
 )
-def test_an_error_says_the_file_the_keys_path_and_the_reason(tmp_path, text, message):
+def test_an_error_says_the_file_the_keys_path_and_the_reason(tmp_path, loader, text, message):
     path = _write(tmp_path, text)
     with pytest.raises(ConfigError) as exc:
-        load_config(path)
+        loader(path)
     assert str(exc.value).startswith(f"{path}: {message}"), str(exc.value)
     assert "\n" not in str(exc.value)
 
@@ -232,7 +250,56 @@ def test_a_config_error_keeps_its_parts_through_pickling():
 
 
 def test_only_the_config_layer_reads_toml():
-    root = Path(__file__).resolve().parents[1]
-    readers = sorted(str(p.relative_to(root)) for folder in ("tmav_gym", "agents", "benchmarks")
-                     for p in (root / folder).rglob("*.py") if "tomllib" in p.read_text())
+    readers = sorted(str(p.relative_to(ROOT)) for folder in ("tmav_gym", "agents", "benchmarks")
+                     for p in (ROOT / folder).rglob("*.py") if "tomllib" in p.read_text())
     assert readers == ["tmav_gym/config.py"]
+
+
+# ---- every TOML file the project ships, and the training tables
+
+TOML_FILES = sorted(ROOT.glob("configs/**/*.toml")) + sorted(ROOT.glob("agents/policies/*/config.toml"))
+
+
+def _kind(path: Path) -> str:
+    """train (has [ppo] or [run], or is named as one), env (has [env]) or sim (the simulator's sections only)."""
+    data = load_toml(path)
+    if {"ppo", "run"} & set(data) or path.name.startswith("train_") or "experiments" in path.parts \
+            or "policies" in path.parts:
+        return "train"
+    return "env" if "env" in data else "sim"
+
+
+def test_the_files_are_found():
+    kinds = [_kind(p) for p in TOML_FILES]
+    assert len(TOML_FILES) >= 30 and {"train", "env", "sim"} <= set(kinds)
+
+
+@pytest.mark.parametrize("path", TOML_FILES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_every_shipped_toml_loads(path):
+    kind = _kind(path)
+    if kind == "train":
+        cfg = load_train_config(path)
+        assert set(cfg) == {"env", "ppo", "run"} and cfg["run"]["name"]
+    else:
+        settings = build_settings(config=path)
+        assert isinstance(settings.cfg, SimConfig)
+        if kind == "sim":
+            assert load_config(path) == settings.cfg
+
+
+def test_an_error_in_the_env_config_a_training_config_names_is_reported_in_that_file(tmp_path):
+    sim = tmp_path / "sim.toml"
+    sim.write_text("[tether]\nlength = -1.0\n")
+    path = _write(tmp_path, f"[env]\nconfig = {str(sim)!r}\n", "train_x.toml")
+    with pytest.raises(ConfigError, match=rf"^{re.escape(str(sim))}: tether\.length: must be > 0, got -1\.0$"):
+        load_train_config(path)
+
+
+def test_training_defaults_are_fresh_per_load(tmp_path):
+    path = _write(tmp_path, "[ppo]\nnum_envs = 8\n", "train_x.toml")
+    first = load_train_config(path)
+    first["ppo"]["net_arch"].append(7)
+    first["env"]["wind"] = "none"
+    second = load_train_config(path)
+    assert second["ppo"]["net_arch"] == [64, 64] and second["env"] == {}
+    assert second["ppo"]["num_envs"] == 8 and second["run"]["name"] == "x"
