@@ -95,11 +95,11 @@ class Rule:
 
     def bound(self, v: float, value: Any) -> None:
         """Raise unless ``v`` (the number read from ``value``) is within the bounds."""
-        for limit, ok, words, note in ((self.gt, v > (self.gt or 0.0), ">", self.low_note),
-                                       (self.ge, v >= (self.ge or 0.0), ">=", self.low_note),
-                                       (self.lt, v < (self.lt or 0.0), "<", self.high_note),
-                                       (self.le, v <= (self.le or 0.0), "at most", self.high_note)):
-            if limit is not None and not ok:
+        for limit, inside, words, note in ((self.gt, lambda x: v > x, ">", self.low_note),
+                                           (self.ge, lambda x: v >= x, ">=", self.low_note),
+                                           (self.lt, lambda x: v < x, "<", self.high_note),
+                                           (self.le, lambda x: v <= x, "at most", self.high_note)):
+            if limit is not None and not inside(limit):
                 why = f" ({note})" if note else ""
                 raise ConfigError(f"must be {words} {limit:g}{self.unit}{why}, got {value!r}")
 
@@ -348,8 +348,9 @@ class TetherParams(Section):
 
     diameter: float = number(10e-3, gt=0.0)  # m, d_c (Table 2)
     linear_density: float = number(28e-3, gt=0.0)  # kg/m, lambda (Table 2)
-    young_modulus: float = number(2e9, gt=0.0, le=YOUNG_MODULUS_MAX, unit=" Pa",
-                                  high_note="stiffer than any cable material; the integrator is checked up to there")  # Pa, E (Table 2)
+    young_modulus: float = number(  # Pa, E (Table 2)
+        2e9, gt=0.0, le=YOUNG_MODULUS_MAX, unit=" Pa",
+        high_note="stiffer than any cable material; the integrator is checked up to there")
     damping: float = number(650.0, ge=0.0)  # kg/s, d (Table 2)
     drag_coefficient: float = number(0.98, ge=0.0)  # -, C_d (Table 2)
     length: float = number(10.0, gt=0.0)  # m, L (Table 2)
