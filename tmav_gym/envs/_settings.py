@@ -103,7 +103,7 @@ def _attitude_keyword(value: Any) -> dict | None:
 
 
 def _sensor_noise(value: Any) -> dict[str, float]:
-    """``sensor_noise``: the per-sensor standard deviations (only the non-default ones)."""
+    """``sensor_noise``: the per-sensor standard deviations (those a table leaves out are 0)."""
     if value is None or value is False:
         return {}
     if value is True:
@@ -162,10 +162,10 @@ class EnvParams(Section):
     def check(self) -> None:
         object.__setattr__(self, "wind_spec", make_wind(self.wind, self.turbulence))
         if self.residual_base != "paper" and self.action_mode != "residual":
-            raise ConfigError(f"= {self.residual_base!r} is the base of action_mode='residual'; the env has "
+            raise ConfigError(f"{self.residual_base!r} is the base of action_mode='residual'; the env has "
                               f"action_mode={self.action_mode!r}", "residual_base")
         if self.observe_integral and self.residual_base != "paper+I+FF":
-            raise ConfigError("= True observes paper+I+FF's integrator: it needs action_mode='residual' and "
+            raise ConfigError("True observes paper+I+FF's integrator: it needs action_mode='residual' and "
                               f"residual_base='paper+I+FF', the env has {self.action_mode!r} / {self.residual_base!r}",
                               "observe_integral")
         floor = self.floor_height
@@ -324,7 +324,7 @@ def _settings(cfg: SimConfig, keywords: dict[str, Any]) -> Settings:
         # the limit was measured at the 2 ms step (sim.MAX_NODES_FIXED); a longer step lowers it in proportion
         max_nodes = sim.MAX_NODES_FIXED if h <= 0.002 else int(sim.MAX_NODES_FIXED * 0.002 / h)
         if cfg.n_nodes > max_nodes:
-            raise ConfigError(f"= {cfg.n_nodes} is more than the fixed integrator is stable at ({max_nodes} nodes at "
+            raise ConfigError(f"{cfg.n_nodes} is more than the fixed integrator is stable at ({max_nodes} nodes at "
                               f"sim_dt = {h} s: shorter elements whip and snap within a step); use "
                               f"integrator='accurate' (64 sub-steps, stable at 257 nodes) or fewer nodes", "n_nodes")
     n_sub = int(round(env.ctrl_dt / h))
@@ -353,7 +353,7 @@ def _settings(cfg: SimConfig, keywords: dict[str, Any]) -> Settings:
     gust_dt = getattr(env.wind_spec, "dt", None)
     table_rows = max((ep + 1.0) / gust_dt if gust_dt else 0.0, n_steps + 1.0)
     if table_rows > EPISODE_TABLE_ROWS_MAX:
-        raise ConfigError(f"= {ep} s needs {table_rows:.3g} rows of per-episode tables (gust samples or sensor "
+        raise ConfigError(f"{ep} s needs {table_rows:.3g} rows of per-episode tables (gust samples or sensor "
                           f"noise), more than {EPISODE_TABLE_ROWS_MAX:g}: shorten the episode", "episode_seconds")
     w_rate, w_tilt, max_dist = env.action_rate_weight, env.tilt_weight, env.max_distance
     err_max = max_dist / math.sqrt(3.0)  # m, the largest eq 26 error inside the region
