@@ -99,7 +99,7 @@ def test_a_run_without_env_kwargs_stops_at_once(tmp_path):
     proc = zoo("rl_zoo3.train", "--algo", "ppo", "--env", ENV_ID, "--gym-packages", "tmav_gym",
                "--conf-file", CONF, "-f", str(tmp_path / "logs"), *SMALL, env_log=tmp_path / "envs.jsonl", timeout=300)
     assert proc.returncode != 0
-    assert "keyword 'action_mode'" in proc.stderr and "pass --env-kwargs" in proc.stderr
+    assert "action_mode: must be one of" in proc.stderr and "pass --env-kwargs" in proc.stderr
     assert not list((tmp_path / "logs").rglob("*.zip"))
 
 
