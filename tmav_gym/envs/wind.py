@@ -7,7 +7,8 @@ xyz, one sinusoid's amplitude / frequency / phase / horizontal direction, gust s
 ``(m, 3)`` gust series in m/s (``(0, 3)`` for none). The simulator applies the wind, uniform in
 space, to the frame and to every tether element.
 
-Specs (all frozen dataclasses, picklable):
+Specs (all frozen dataclasses, picklable; their fields are read by the typed config layer,
+``tmav_gym.config``, so a bad value names its path, e.g. ``wind.amplitude``):
 
 * :class:`NoWind` - still air.
 * :class:`SinusoidWind` - one fixed sinusoid plus a fixed mean; :func:`paper_wind` gives the
