@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -30,7 +32,7 @@ def test_a_target_beyond_the_tethers_reach_is_refused_only_when_tethered():
 
 
 def test_gust_samples_finer_than_a_millisecond_are_refused():
-    with pytest.raises(ValueError, match=r"turbulence.dt must be >= 0.001"):
+    with pytest.raises(ValueError, match=r"^turbulence\.dt: must be >= 0.001 s"):
         TetheredHoverEnv(turbulence={"dt": 1e-7})
     TetheredHoverEnv(turbulence={"dt": 1e-3})
 
@@ -44,9 +46,33 @@ def test_episodes_whose_tables_would_not_fit_in_memory_are_refused():
 
 
 def test_a_tether_stiffer_than_any_cable_is_refused():
-    with pytest.raises(ConfigError, match="tether.young_modulus must be at most"):
+    with pytest.raises(ConfigError, match=r"^config\.tether\.young_modulus: must be at most 1e\+12 Pa"):
         TetheredHoverEnv(config={"tether": {"young_modulus": 2e15}})
     TetheredHoverEnv(config={"tether": {"young_modulus": 2e11}})  # steel
+
+
+def test_a_bad_value_names_its_path_and_the_file_it_came_from(tmp_path):
+    path = tmp_path / "env_x.toml"
+    path.write_text('[tether]\nn_nodes = 5\n[env]\nctrl_dt = 0.003\nwind = "paper-9"\n')
+    with pytest.raises(ConfigError, match=rf"^{re.escape(str(path))}: env\.ctrl_dt: must be a positive multiple"):
+        TetheredHoverEnv(config=path)
+    assert TetheredHoverEnv(config=path, ctrl_dt=0.02).max_steps == 500  # an explicit keyword replaces the file's
+    with pytest.raises(ConfigError, match=r"^ctrl_dt: must be a positive multiple of the physics step"):
+        TetheredHoverEnv(ctrl_dt=0.003)
+    with pytest.raises(ConfigError, match=r"^config\.env\.wind\.amplitude: must be at most 50 m/s, got 60\.0$"):
+        TetheredHoverEnv(config={"env": {"wind": 60.0}})
+    with pytest.raises(ConfigError, match=r"^config\.tether\.length: must be > 0, got 0\.0$"):
+        TetheredHoverEnv(config={"tether": {"length": 0.0}})
+    with pytest.raises(ConfigError, match=r"^sensor_noise\.gps: unknown key; known: angular_velocity"):
+        TetheredHoverEnv(sensor_noise={"gps": 1.0})
+    with pytest.raises(ConfigError, match=r"^target\[1\]: must be finite, got nan$"):
+        TetheredHoverEnv(target=(0.0, float("nan"), 8.0))
+    with pytest.raises(ConfigError, match=r"^target_range\.height: must be above floor_height = 0\.5 m"):
+        TetheredHoverEnv(tethered=False, target_range={"height": (0.2, 1.0), "radius": 1.0})
+    with pytest.raises(ConfigError, match=r"^wind\.type: must be one of 'none', 'paper', 'random', 'sinusoid'"):
+        TetheredHoverEnv(wind={"type": "gale"})
+    with pytest.raises(TypeError, match="not_a_keyword"):  # an unknown keyword stays a TypeError
+        TetheredHoverEnv(not_a_keyword=1)
 
 
 # ---- the start state: the tether moves with the vehicle ---------------------------------------
@@ -131,6 +157,6 @@ def test_winds_no_multirotor_flies_in_are_refused_at_make():
                  {"type": "sinusoid", "frequency": 1e6}):
         with pytest.raises(ValueError, match="must be at most"):
             TetheredHoverEnv(wind=wind)
-    with pytest.raises(ValueError, match="turbulence.wind_speed_20ft must be at most"):
+    with pytest.raises(ValueError, match=r"^turbulence\.wind_speed_20ft: must be at most 50 m/s"):
         TetheredHoverEnv(turbulence=1e3)
     TetheredHoverEnv(wind=50.0, turbulence="severe")
