@@ -152,24 +152,19 @@ def _all_finite(x):
     return True
 
 
-@njit(cache=True)
-def observe_one(state, prev_state, t, p, c, wind, gusts, n, target, action, prev_action, cmd, noise, noise_std,
-                obs_high, e, armed, remaining, obs_out, rec_out, nodes_out):
-    """Observation, reward, termination and the info record after a step.
-
-    A non-finite ``state`` is flagged and everything is computed from ``prev_state`` instead.
-    ``action``: the clipped action just applied (the obs's "previous action" slot);
-    ``prev_action``: the one before (action-rate penalty); ``remaining``: steps left after this one.
-    """
-    finite = _all_finite(state)
-    y = state if finite else prev_state
+@njit(cache=True, forceinline=True)
+def readout_into(y, t, p, c, wind, gusts, n, target, cmd, rec_out, nodes_out):
+    """The record of state y (info: ``position``, ``velocity``, ``quaternion``, ``angular_velocity``,
+    ``position_error``, ``rms_error`` (eq 26), ``tether_tension``, ``anchor_tension``,
+    ``tether_force``, ``tether_nodes``, ``wind``, ``thrust_vector``, ``tilt``) into ``rec_out`` and
+    ``nodes_out``. Returns what the observation, termination and reward read: (R, tether force on
+    the vehicle (N, world), wind at the vehicle (m/s), distance to the target (m))."""
     force = np.empty(3)
     force[0], force[1], force[2], tension, anchor = sim.tether_readout_into(y, t, p, wind, gusts, n, nodes_out)
     q = y[S_QUAT:S_QUAT + 4]
     R = rotation_matrix(q)
     air = wind_velocity(t, wind, gusts)
     thrust = saturate_thrust_vector(cmd, c)
-
     err2 = 0.0
     for k in range(3):
         rec_out[R_POS + k] = y[S_POS + k]
@@ -183,20 +178,24 @@ def observe_one(state, prev_state, t, p, c, wind, gusts, n, target, action, prev
         rec_out[R_FORCE + k] = force[k]
     for k in range(4):
         rec_out[R_QUAT + k] = q[k]
-    dist = math.sqrt(err2)
-    rms = math.sqrt(err2 / 3.0)
-    tilt = math.acos(min(max(R[2, 2], -1.0), 1.0))
-    rec_out[R_RMS] = rms
+    rec_out[R_RMS] = math.sqrt(err2 / 3.0)
     rec_out[R_ERR2] = err2 / 3.0
     rec_out[R_TENSION] = tension
     rec_out[R_ANCHOR] = anchor
-    rec_out[R_TILT] = tilt
+    rec_out[R_TILT] = math.acos(min(max(R[2, 2], -1.0), 1.0))
+    return R, force, air, math.sqrt(err2)
 
-    # ---- observation
+
+@njit(cache=True, forceinline=True)
+def observation_into(y, R, force, air, action, rec, noise, noise_std, obs_high, e, obs_out):
+    """The observation (``obs``; its entries are ``observation_names``): position error, velocity,
+    attitude, body rates, the load cell (the tether force in the body frame, R^T F), the action just
+    applied, optionally the wind; sensor noise added, non-finite entries zeroed, clipped to the space."""
+    q = y[S_QUAT:S_QUAT + 4]
     d = obs_out.shape[0]
     buf = np.empty(d)
     for k in range(3):
-        buf[k] = rec_out[R_ERR + k]
+        buf[k] = rec[R_ERR + k]
         buf[3 + k] = y[S_VEL + k]
     j = 6
     if e[E_ATT_MATRIX] != 0.0:
@@ -212,7 +211,7 @@ def observe_one(state, prev_state, t, p, c, wind, gusts, n, target, action, prev
     for k in range(3):
         buf[j] = y[S_OMEGA + k]
         j += 1
-    for k in range(3):  # load cell: tether force in the body frame, R^T F
+    for k in range(3):
         buf[j] = R[0, k] * force[0] + R[1, k] * force[1] + R[2, k] * force[2]
         j += 1
     for k in range(3):
@@ -231,8 +230,12 @@ def observe_one(state, prev_state, t, p, c, wind, gusts, n, target, action, prev
             v = 0.0
         obs_out[k] = min(max(v, -obs_high[k]), obs_high[k])
 
-    # ---- termination
-    z = y[S_POS + 2]
+
+@njit(cache=True, forceinline=True)
+def termination_into(z, dist, finite, armed, e, rec_out):
+    """Whether the episode ends (``terminated``; info: ``crashed`` below the floor once armed,
+    ``out_of_bounds`` beyond ``max_distance`` of the target, ``nonfinite``); arms the floor check
+    once the vehicle is above it."""
     crashed = armed and z < e[E_FLOOR]
     rec_out[R_ARMED] = 1.0 if (armed or z >= e[E_FLOOR]) else 0.0
     oob = not (dist <= e[E_MAX_DISTANCE])
@@ -241,8 +244,13 @@ def observe_one(state, prev_state, t, p, c, wind, gusts, n, target, action, prev
     rec_out[R_OUT_OF_BOUNDS] = 1.0 if oob else 0.0
     rec_out[R_NONFINITE] = 0.0 if finite else 1.0
     rec_out[R_TERMINATED] = 1.0 if terminated else 0.0
+    return terminated
 
-    # ---- reward
+
+@njit(cache=True, forceinline=True)
+def reward_terms_into(rms, tilt, action, prev_action, terminated, remaining, e, rec_out):
+    """The reward and its terms (info: ``reward_rms`` -E or -E^2 of eq 26, ``reward_action_rate``,
+    ``reward_tilt``, ``reward_termination``: a constant plus a cost per step left)."""
     da = 0.0
     for k in range(3):
         dk = action[k] - prev_action[k]
@@ -258,6 +266,25 @@ def observe_one(state, prev_state, t, p, c, wind, gusts, n, target, action, prev
     rec_out[R_REW_TILT] = r_tilt
     rec_out[R_REW_TERM] = r_term
     rec_out[R_REWARD] = r_rms + r_rate + r_tilt + r_term
+
+
+@njit(cache=True)
+def observe_one(state, prev_state, t, p, c, wind, gusts, n, target, action, prev_action, cmd, noise, noise_std,
+                obs_high, e, armed, remaining, obs_out, rec_out, nodes_out):
+    """What follows the physics in a step: ``readout_into`` -> ``observation_into`` ->
+    ``termination_into`` -> ``reward_terms_into``, into ``obs_out``, ``rec_out`` (the info record),
+    ``nodes_out``.
+
+    A non-finite ``state`` is flagged and everything is computed from ``prev_state`` instead.
+    ``action``: the clipped action just applied (the obs's "previous action" slot);
+    ``prev_action``: the one before (action-rate penalty); ``remaining``: steps left after this one.
+    """
+    finite = _all_finite(state)
+    y = state if finite else prev_state
+    R, force, air, dist = readout_into(y, t, p, c, wind, gusts, n, target, cmd, rec_out, nodes_out)
+    observation_into(y, R, force, air, action, rec_out, noise, noise_std, obs_high, e, obs_out)
+    terminated = termination_into(y[S_POS + 2], dist, finite, armed, e, rec_out)
+    reward_terms_into(rec_out[R_RMS], rec_out[R_TILT], action, prev_action, terminated, remaining, e, rec_out)
 
 
 @njit(cache=True)
@@ -346,8 +373,9 @@ def baseline_actions_from_obs(obs, targets, c, e, att_matrix):
 def step_block(lo, hi, actions, states, times, times1, h, n_substeps, p, c, winds, gusts, n, integrator,
                accurate_substeps, targets, e, prev_actions, noise, noise_row, noise_std, obs_high, armed, remaining,
                new, a, cmd, obs, rec, nodes):
-    """One control step of envs lo..hi-1: ``prepare_one`` per env, the physics of all of them as one
-    block of lanes (``sim.advance_block``), then ``observe_one`` per env. Arrays as in
+    """One control step of envs lo..hi-1: the action map (``prepare_one``) per env, the physics of all
+    of them as one block of lanes (``sim.advance_block``), then per env the readout, observation,
+    termination and reward terms (``observe_one``). Arrays as in
     ``observe_batch``; results into rows of ``new`` (the previous state again where the result is
     not finite), ``a`` (clipped actions), ``cmd``, ``obs``, ``rec``, ``nodes``."""
     for i in range(lo, hi):
