@@ -94,8 +94,11 @@ def ideal_attitude_into(state, t0, t1, t2, p):
     returns the commanded thrust (N)."""
     tv = np.empty(3)
     tv[0], tv[1], tv[2] = t0, t1, t2
-    state[S_QUAT:S_QUAT + 4] = quaternion_from_matrix(desired_attitude(tv, p[P_YAW_CMD]))
-    state[S_OMEGA:S_OMEGA + 3] = 0.0
+    q = quaternion_from_matrix(desired_attitude(tv, p[P_YAW_CMD]))
+    for k in range(4):  # element by element: a slice assignment compiles numba's shape-error paths
+        state[S_QUAT + k] = q[k]
+    for k in range(3):
+        state[S_OMEGA + k] = 0.0
     return math.sqrt(t0 ** 2 + t1 ** 2 + t2 ** 2)
 
 

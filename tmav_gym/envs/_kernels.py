@@ -144,6 +144,14 @@ def prepare_batch(actions, states, targets, c, e):
     return a, cmd
 
 
+@njit(cache=True, forceinline=True)
+def _copy_row(src, dst, i):
+    """dst[i] = src[i] element by element: a row assignment would compile numba's shape-mismatch error
+    paths, seconds of a first run for a copy whose shapes always match."""
+    for j in range(src.shape[1]):
+        dst[i, j] = src[i, j]
+
+
 @njit(cache=True)
 def _all_finite(x):
     for j in range(x.shape[0]):
@@ -287,15 +295,18 @@ def observe_one(state, prev_state, t, p, c, wind, gusts, n, target, action, prev
     reward_terms_into(rec_out[R_RMS], rec_out[R_TILT], action, prev_action, terminated, remaining, e, rec_out)
 
 
-@njit(cache=True)
 def observe(state, prev_state, t, p, c, wind, gusts, n, target, action, prev_action, cmd, noise, noise_std,
             obs_high, e, armed, remaining):
-    obs = np.empty(obs_high.shape[0], dtype=np.float32)
-    rec = np.empty(N_REC)
-    nodes = np.empty((n, 3))
-    observe_one(state, prev_state, t, p, c, wind, gusts, n, target, action, prev_action, cmd, noise, noise_std,
-                obs_high, e, armed, remaining, obs, rec, nodes)
-    return obs, rec, nodes
+    """``observe_batch`` for one env: (obs (d,), record (N_REC,), nodes (n, 3)); ``state`` is not
+    changed. One compiled readout serves the single env and the batch (a first run compiles it once)."""
+    def row(x):
+        return np.ascontiguousarray(x, dtype=np.float64).reshape((1,) + np.shape(x))
+
+    obs, rec, nodes = observe_batch(row(state).copy(), row(prev_state), np.full(1, float(t)), p, c, row(wind),
+                                    row(gusts), n, row(target), row(action), row(prev_action), row(cmd),
+                                    np.asarray(noise, dtype=np.float32).reshape(1, 1, -1), np.zeros(1, dtype=np.int64),
+                                    noise_std, obs_high, e, np.full(1, bool(armed)), np.full(1, int(remaining)))
+    return obs[0], rec[0], nodes[0]
 
 
 @njit(cache=True)
@@ -317,7 +328,7 @@ def observe_batch(states, prev_states, times, p, c, winds, gusts, n, targets, ac
                     prev_actions[i], cmds[i], noise[i, noise_row[i]], noise_std, obs_high, e, armed[i],
                     remaining[i], obs[i], rec[i], nodes[i])
         if rec[i, R_NONFINITE] != 0.0:
-            states[i] = prev_states[i]
+            _copy_row(prev_states, states, i)
     return obs, rec, nodes
 
 
@@ -387,15 +398,20 @@ def step_block(lo, hi, actions, states, times, times1, h, n_substeps, p, c, wind
                     cmd[i], noise[i, noise_row[i]], noise_std, obs_high, e, armed[i], remaining[i], obs[i], rec[i],
                     nodes[i])
         if rec[i, R_NONFINITE] != 0.0:
-            new[i] = states[i]
+            _copy_row(states, new, i)
 
 
-@njit(cache=True)
+_NOISE_ROW0 = np.zeros(1, dtype=np.int64)  # the single env passes its step's noise row as row 0
+
+
 def step(action, state, t, t1, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps, target, e,
          prev_action, noise, noise_std, obs_high, armed, remaining):
-    """``step_block`` for the single env (a block of one lane: the same compiled code as env i of a
-    batch): (ok, new state, clipped action, command, obs, record, nodes); ok is False (and nothing is
-    computed) when the action contains NaN."""
+    """``step_block`` for the single env, a block of one lane (the same compiled code as env i of a
+    batch, called from here rather than from a compiled wrapper: a first run compiles one entry less):
+    (ok, new state, clipped action, command, obs, record, nodes); ok is False (and nothing is computed)
+    when the action contains NaN. ``action``, ``state``, ``target``, ``prev_action`` are float64
+    arrays, ``noise`` float32."""
+    a0, a1, a2 = action.tolist()
     m = state.shape[0]
     d = obs_high.shape[0]
     new = np.empty((1, m))
@@ -404,14 +420,12 @@ def step(action, state, t, t1, h, n_substeps, p, c, wind, gusts, n, integrator, 
     obs = np.empty((1, d), dtype=np.float32)
     rec = np.empty((1, N_REC))
     nodes = np.empty((1, n, 3))
-    for j in range(3):
-        if action[j] != action[j]:
-            return False, new[0], a[0], cmd[0], obs[0], rec[0], nodes[0]
-    # plain ints, not the literals 0 and 1: one compilation of step_block serves this and step_batch
-    step_block(np.int64(0), np.int64(1), action.reshape(1, 3), state.reshape(1, m), np.full(1, t), np.full(1, t1), h, n_substeps, p, c,
-               wind.reshape(1, wind.shape[0]), gusts.reshape(1, gusts.shape[0], 3), n, integrator, accurate_substeps,
-               target.reshape(1, 3), e, prev_action.reshape(1, 3), noise.reshape(1, 1, d), np.zeros(1, dtype=np.int64),
-               noise_std, obs_high, np.full(1, armed), np.full(1, remaining), new, a, cmd, obs, rec, nodes)
+    if a0 != a0 or a1 != a1 or a2 != a2:
+        return False, new[0], a[0], cmd[0], obs[0], rec[0], nodes[0]
+    step_block(0, 1, action.reshape(1, 3), state.reshape(1, m), np.full(1, t), np.full(1, t1), h, n_substeps, p, c,
+               wind.reshape(1, -1), gusts.reshape(1, -1, 3), n, integrator, accurate_substeps, target.reshape(1, 3),
+               e, prev_action.reshape(1, 3), noise.reshape(1, 1, d), _NOISE_ROW0, noise_std, obs_high,
+               np.full(1, armed), np.full(1, remaining), new, a, cmd, obs, rec, nodes)
     return True, new[0], a[0], cmd[0], obs[0], rec[0], nodes[0]
 
 

@@ -123,8 +123,10 @@ def static_residual(interior, top, L, w, ea, ground=True):
     ne = n - 1
     l_u = L / ne
     pts = np.zeros((n, 3))
-    pts[1:n - 1] = interior
-    pts[n - 1] = top
+    for k in range(3):  # element by element: slice assignments compile numba's shape-error paths
+        for i in range(n_int):
+            pts[i + 1, k] = interior[i, k]
+        pts[n - 1, k] = top[k]
     f = np.zeros((n, 3))
     for e in range(ne):
         d0 = pts[e + 1, 0] - pts[e, 0]
