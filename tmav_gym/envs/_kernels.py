@@ -413,19 +413,20 @@ def step(action, state, t, t1, h, n_substeps, p, c, wind, gusts, n, integrator, 
     arrays, ``noise`` float32."""
     a0, a1, a2 = action.tolist()
     m = state.shape[0]
-    d = obs_high.shape[0]
     new = np.empty((1, m))
     a = np.empty((1, 3))
     cmd = np.empty((1, 3))
-    obs = np.empty((1, d), dtype=np.float32)
+    obs = np.empty((1, obs_high.shape[0]), dtype=np.float32)
     rec = np.empty((1, N_REC))
     nodes = np.empty((1, n, 3))
     if a0 != a0 or a1 != a1 or a2 != a2:
         return False, new[0], a[0], cmd[0], obs[0], rec[0], nodes[0]
-    step_block(0, 1, action.reshape(1, 3), state.reshape(1, m), np.full(1, t), np.full(1, t1), h, n_substeps, p, c,
-               wind.reshape(1, -1), gusts.reshape(1, -1, 3), n, integrator, accurate_substeps, target.reshape(1, 3),
-               e, prev_action.reshape(1, 3), noise.reshape(1, 1, d), _NOISE_ROW0, noise_std, obs_high,
-               np.full(1, armed), np.full(1, remaining), new, a, cmd, obs, rec, nodes)
+    times = np.array((t, t1))
+    flags = np.array((armed,))
+    steps_left = np.array((remaining,), dtype=np.int64)
+    step_block(0, 1, action[None], state[None], times[:1], times[1:], h, n_substeps, p, c, wind[None], gusts[None], n,
+               integrator, accurate_substeps, target[None], e, prev_action[None], noise[None, None], _NOISE_ROW0,
+               noise_std, obs_high, flags, steps_left, new, a, cmd, obs, rec, nodes)
     return True, new[0], a[0], cmd[0], obs[0], rec[0], nodes[0]
 
 

@@ -30,11 +30,10 @@ idle); LLVM vectorises only a few of these loops (docs/speed.md). Lanes never in
 of a block gets the same result whatever the other lanes hold. One simulation is a block of one lane
 (``rates``, ``step_held``, and ``sim.advance``, ``sim.run_baseline``, the single env).
 
-The block factorisation and the stage solves of a full block (``BLOCK_LANES``) and of a block of
-one lane are compiled with the lane count fixed (``_factorise_fixed``, ``_solve_fixed``): LLVM
-then vectorises them over the lanes. A block of one lane runs the whole step with its lane count
-fixed at one. These are the same expressions in the same order, so every width gives the same bits
-(a test checks it).
+The block factorisation and the stage solves of a full block (``BLOCK_LANES``) are compiled with
+the lane count fixed (``_factorise_fixed``, ``_solve_fixed``): LLVM then vectorises them over the
+lanes. Every other width, one lane included, runs them with a run-time lane count. These are the
+same expressions in the same order, so every width gives the same bits (a test checks it).
 
 The small helpers here and in ``tether``, ``vehicle``, ``wind`` and ``control`` are
 ``forceinline=True``: numba types each once, LLVM inlines it at every call. numba's own
@@ -73,14 +72,12 @@ from .wind import _wind_velocity3
 
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)  # ROS2's gamma (L-stable choice)
 
-# The lanes of a full block of a batch (``sim.n_blocks``). The factorisation and the solves are also
-# compiled for this width and for one lane (the single env) as compile-time constants: numba types a
-# tuple with its length, so passing one of these tuples selects that compilation. With the width
-# known, the addresses of a lane loop differ by constants and LLVM vectorises it without run-time
-# alias checks.
+# The lanes of a full block of a batch (``sim.n_blocks``). The factorisation and the solves of a full
+# block are also compiled for this width as a compile-time constant: numba types a tuple with its
+# length, so passing this tuple selects that compilation. With the width known, the addresses of a
+# lane loop differ by constants and LLVM vectorises it without run-time alias checks.
 BLOCK_LANES = 32
 _WIDTH_BLOCK = (0,) * BLOCK_LANES
-_WIDTH_ONE = (0,)
 
 
 def n_lanes(width):
@@ -480,21 +477,13 @@ def _factorise_fixed(kx, kv, m_node, m_vehicle, gh, nb, factors, width):
 
 
 def _factorise_all(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, width):
-    """``_factorise_lanes`` for every lane (``todo`` must be all True), at a fixed width where the block
-    has one: ``len(width)`` for a tuple width, ``BLOCK_LANES`` for a full block (the same arithmetic,
-    so the same bits). Compiled code only (``_factorise_all_compiled``)."""
+    """``_factorise_lanes`` for every lane (``todo`` must be all True); a full block (``BLOCK_LANES``) at
+    its fixed width (the same arithmetic, so the same bits). Compiled code only (``_factorise_all_compiled``)."""
     raise NotImplementedError
 
 
 @overload(_factorise_all, inline="always")
 def _factorise_all_compiled(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, width):
-    # chosen on the type of ``width``: each compilation holds only the kernels it can run
-    if isinstance(width, types.BaseTuple):
-        def fixed(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, width):
-            _factorise_fixed(kx.reshape(kx.size), kv.reshape(kv.size), m_node, m_vehicle, gh, nb,
-                             factors.reshape(factors.size), width)
-        return fixed
-
     def run_time(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, width):
         if width == BLOCK_LANES:
             _factorise_fixed(kx.reshape(kx.size), kv.reshape(kv.size), m_node, m_vehicle, gh, nb,
@@ -686,12 +675,6 @@ def _solve_all(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo, width):
 
 @overload(_solve_all, inline="always")
 def _solve_all_compiled(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo, width):
-    if isinstance(width, types.BaseTuple):
-        def fixed(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo, width):
-            _solve_fixed(kx.reshape(kx.size), factors.reshape(factors.size), m_node, m_vehicle, gh, K,
-                         sb.reshape(sb.size), n, width)
-        return fixed
-
     def run_time(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo, width):
         if width == BLOCK_LANES:
             _solve_fixed(kx.reshape(kx.size), factors.reshape(factors.size), m_node, m_vehicle, gh, K,
@@ -704,12 +687,10 @@ def _solve_all_compiled(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo, widt
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
     """One ROS2 step of every lane, in place (not yet projected): lane l steps from time T[l] by h
-    under its held wrench. A block of one lane (the single env) runs every loop at the fixed width
-    one. Inlined into its callers: one call level less to compile."""
-    if Y.shape[1] == 1:
-        _ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, _WIDTH_ONE)
-    else:
-        _ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, Y.shape[1])
+    under its held wrench. Every width runs one compilation (a block of one lane, the single env, too):
+    a step specialised at the fixed width one ran the single env about 15 % faster but cost a new
+    user's first run a third more compiling. Inlined into its callers: one call level less to compile."""
+    _ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, Y.shape[1])
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
@@ -831,7 +812,7 @@ def rates(state, wrench, t, p, wind, gusts, n):
     Y, W, T, winds, gusts1 = _one_lane(state, wrench, t, wind, gusts)
     ws = lane_workspace(n, state.shape[0], 1)
     dy = np.empty_like(Y)
-    rates_lanes(Y, W, T, 0.0, p, winds, gusts1, 0, n, dy, ws, _WIDTH_ONE)
+    rates_lanes(Y, W, T, 0.0, p, winds, gusts1, 0, n, dy, ws, np.int64(1))
     return dy.reshape(state.shape[0])
 
 
