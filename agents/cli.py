@@ -24,6 +24,7 @@ DELEGATED = {
     "train": ("agents.train_ppo", "cli", "train a PPO agent"),
     "evaluate": ("agents.evaluate", "cli", "evaluate agents against the paper's controller"),
     "replay": ("agents.replay", "cli", "replay episodes in Rerun"),
+    "sweep": ("agents.sweep", "cli", "train seeds x configs on Ray and gather the results"),
 }
 
 
