@@ -60,4 +60,4 @@ def test_a_two_trial_local_sweep_trains_both_seeds_and_gathers_them(tmp_path, ca
         assert float(r["base_rms"]) == record["validation"]["paper_rms_mean"]
     # two seeds are two different trainings
     assert rows[0]["validation_rms"] != rows[1]["validation_rms"]
-    assert "tiny: 2 seeds, validation RMS" in printed
+    assert f"{config}: 2 seeds, validation RMS" in printed
