@@ -60,7 +60,7 @@ def config_for_seed(text: str, seed: int) -> str:
 
 
 def run_trial(config_name: str, config_text: str, seed: int, out_dir: str, timesteps: int | None,
-              threads: int) -> dict:
+              threads: int, niceness: int | None = None) -> dict:
     """One training run (on whichever Ray worker gets it); returns its row of the table."""
     import socket
 
@@ -69,6 +69,13 @@ def run_trial(config_name: str, config_text: str, seed: int, out_dir: str, times
     from agents.train_ppo import train
 
     torch.set_num_threads(threads)  # the trial's share of the node, not every core
+    if niceness is not None:
+        # Ray starts its workers at nice 15: on a shared machine a trial would then get almost no
+        # CPU and its wall time would say nothing; a local trial runs at the priority tmav train has
+        try:
+            os.setpriority(os.PRIO_PROCESS, 0, niceness)
+        except PermissionError:  # only a privileged user may raise a priority
+            pass
     out = Path(out_dir)
     # under the config's own file name, so that the run keeps its name (train_NAME.toml -> NAME)
     config_path = out.parent / "configs" / f"s{seed}" / Path(config_name).name
@@ -117,10 +124,11 @@ def sweep(configs: list[str], seeds: list[int], out: str | Path = "runs/sweep", 
     else:
         ray.init(address=address, log_to_driver=False,
                  runtime_env={"working_dir": str(PROJECT_ROOT), "excludes": UPLOAD_EXCLUDES})
+    niceness = os.getpriority(os.PRIO_PROCESS, 0) if address is None else None
     try:
         remote = ray.remote(num_cpus=cpus_per_trial, max_retries=0)(run_trial)
         pending = [remote.remote(c, texts[c], s, str(out / f"{Path(c).stem.removeprefix('train_')}_s{s}"),
-                                 timesteps, cpus_per_trial)
+                                 timesteps, cpus_per_trial, niceness)
                    for c in configs for s in seeds]
         rows = ray.get(pending)
     finally:

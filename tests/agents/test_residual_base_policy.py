@@ -4,10 +4,10 @@ and zero residual as tmav evaluate's paper+I+FF baseline on the task's own episo
 import numpy as np
 import pytest
 
-from agents.evaluate import TASK_SEED, evaluate, play_episodes
+from agents.evaluate import SHIPPED, TASK_SEED, evaluate, play_episodes
 from agents.policy import PaperPolicy, PPOPolicy, load_policy
+from agents.train_ppo import VALIDATION_SEED, load_train_config
 from agents.train_ppo import cli as train_cli
-from agents.train_ppo import load_train_config
 from tmav_gym import TASKS
 from tmav_gym.config import ConfigError
 
@@ -71,3 +71,24 @@ def test_the_validation_split_uses_other_seeds():
           "tasks": ["wind_rejection"]}
     test, validation = evaluate(**kw), evaluate(**kw, split="validation")
     assert test[0]["rms_mean"] != validation[0]["rms_mean"]
+
+
+SHIPPED_IFF = SHIPPED / "residual_iff_tethered"
+
+
+def test_the_shipped_residual_on_paper_iff_sees_what_paper_iff_sees():
+    policy = load_policy(str(SHIPPED_IFF))
+    record = policy.record
+    assert policy.trained_for == "tethered" and policy.frame_stack == 4
+    assert policy.env_kwargs["residual_base"] == "paper+I+FF"
+    assert not any("wind" in name for name in record["obs_names"])  # no anemometer: the targets
+    # chosen on validation seeds, where it beat its base; trained within the 15-min budget's steps
+    assert record["evaluations"][-1]["rms_mean"] < record["validation"]["paper_rms_mean"]
+    assert record["validation"]["seed"] == VALIDATION_SEED and record["timesteps"] == 2_392_064
+
+
+def test_the_shipped_residual_on_paper_iff_plays_the_task_without_failures():
+    got = play_episodes(load_policy(str(SHIPPED_IFF)), "tethered", TASKS["wind_rejection"], TASK_SEED, 4)
+    ref = play_episodes(load_policy("paper+I+FF"), "tethered", TASKS["wind_rejection"], TASK_SEED, 4)
+    assert not got.failed.any() and np.all(np.isfinite(got.rms))
+    assert not np.array_equal(got.rms, ref.rms)  # the residual acts
