@@ -43,7 +43,6 @@ def test_seed_summary_is_mean_and_sample_spread_over_seeds():
 
 
 def test_a_two_trial_local_sweep_trains_both_seeds_and_gathers_them(tmp_path, capsys):
-    pytest.importorskip("ray")
     config = tmp_path / "train_tiny.toml"
     config.write_text(TINY)
     out = tmp_path / "sweep"
