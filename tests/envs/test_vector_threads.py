@@ -119,3 +119,29 @@ def test_the_thread_count_is_restored_after_an_error():
     with pytest.raises(FloatingPointError):
         choice.run(failing)
     assert numba.get_num_threads() == THREADS and choice.mean == mean
+
+
+@pytest.mark.parametrize("n_threads", [1, 2, 8])
+def test_run_blocks_splits_like_n_blocks_and_raises_a_block_s_error_once_no_block_runs(n_threads):
+    ran = []
+
+    def block(lo, hi, out, fail_at):
+        ran.append((lo, hi))
+        out[lo:hi] += 1
+        if lo == fail_at:
+            raise ZeroDivisionError(f"block at {lo}")
+
+    n_env = 5 * sim.BLOCK_LANES + 3
+    nb = sim.n_blocks(n_env, n_threads)
+    blocks = [(b * n_env // nb, (b + 1) * n_env // nb) for b in range(nb)]
+    out = np.zeros(n_env)
+    _threads.run_blocks(block, n_env, n_threads, out, -1)
+    assert sorted(ran) == blocks and np.all(out == 1)  # every env in exactly one block
+    ran.clear()
+    out[:] = 0
+    with pytest.raises(ZeroDivisionError, match="block at 0"):
+        _threads.run_blocks(block, n_env, n_threads, out, 0)
+    # whatever ran, ran once and to its end before the error came back (no thread still writing)
+    assert len(set(ran)) == len(ran) and set(ran) <= set(blocks)
+    for lo, hi in blocks:
+        assert np.all(out[lo:hi] == (1 if (lo, hi) in ran else 0))

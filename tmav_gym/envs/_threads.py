@@ -89,8 +89,8 @@ def _threads_pool() -> ThreadPoolExecutor:
 def run_blocks(block: Callable[..., Any], n_env: int, n_threads: int, *args: Any) -> None:
     """``block(lo, hi, *args)`` for the blocks of a batch of ``n_env`` (``sim.n_blocks``), on the calling
     thread and up to ``min(n_threads, numba.get_num_threads()) - 1`` pool threads, each taking the next
-    block not yet taken. ``block`` writes disjoint rows of its outputs. An exception in any block is
-    raised here once every block has finished (so no thread still writes when the caller recovers)."""
+    block not yet taken. ``block`` writes disjoint rows of its outputs. An exception in a block is
+    raised here once no thread is still running one (so none writes while the caller recovers)."""
     nb = sim.n_blocks(n_env, n_threads)
     team = min(n_threads, numba.get_num_threads(), nb)
     if team <= 1:
