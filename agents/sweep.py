@@ -30,10 +30,7 @@ import sys
 import time
 from pathlib import Path
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from tmav_gym.config import ConfigError, parse_toml
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 SWEEP_EXTRA = "pip install 'tmav-gym[train,sweep]'"
@@ -55,7 +52,7 @@ def config_for_seed(text: str, seed: int) -> str:
         body = [line for line in lines[start + 1:end] if not re.match(r"\s*seed\s*=", line)]
         lines = lines[:start + 1] + [f"seed = {seed}"] + body + lines[end:]
     out = "\n".join(lines) + "\n"
-    assert tomllib.loads(out)["run"]["seed"] == seed  # what the trial trains with
+    assert parse_toml(out)["run"]["seed"] == seed  # what the trial trains with
     return out
 
 
@@ -200,7 +197,7 @@ def cli(argv: list[str] | None = None) -> int:
     try:
         rows = sweep(args.configs, args.seeds, out=args.out, address=args.address, timesteps=args.timesteps,
                      cpus_per_trial=args.cpus_per_trial)
-    except (ImportError, tomllib.TOMLDecodeError, ConnectionError) as exc:
+    except (ImportError, ConfigError, ConnectionError) as exc:
         print(f"tmav sweep: {str(exc).partition(chr(10))[0]}", file=sys.stderr)
         return 2
     csv_path = Path(args.csv or Path(args.out) / "sweep.csv")

@@ -290,14 +290,21 @@ def load_toml(path: str | Path) -> dict:
     ConfigError naming it."""
     path = Path(path)
     try:
-        with path.open("rb") as fh:
-            return tomllib.load(fh)
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ConfigError("config file not found", source=str(path)) from None
     except OSError as exc:
         raise ConfigError(f"cannot be read ({exc.strerror})", source=str(path)) from None
+    return parse_toml(text, source=str(path))
+
+
+def parse_toml(text: str, source: str = "<text>") -> dict:
+    """``load_toml`` for TOML text (e.g. a config rewritten in memory); invalid TOML is a ConfigError
+    naming ``source``."""
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"not valid TOML ({exc})", source=str(path)) from None
+        raise ConfigError(f"not valid TOML ({exc})", source=source) from None
 
 
 def load(cls: type, path: str | Path, **given: Any) -> Any:
