@@ -73,22 +73,26 @@ def test_the_validation_split_uses_other_seeds():
     assert test[0]["rms_mean"] != validation[0]["rms_mean"]
 
 
-SHIPPED_IFF = SHIPPED / "residual_iff_tethered"
+# the shipped residuals on paper+I+FF: (directory, configuration, the task each was trained on)
+SHIPPED_IFF = [("residual_iff_tethered", "tethered", "wind_rejection")]
 
 
-def test_the_shipped_residual_on_paper_iff_sees_what_paper_iff_sees():
-    policy = load_policy(str(SHIPPED_IFF))
+@pytest.mark.parametrize("name, config, task", SHIPPED_IFF)
+def test_a_shipped_residual_on_paper_iff_sees_what_paper_iff_sees(name, config, task):
+    policy = load_policy(str(SHIPPED / name))
     record = policy.record
-    assert policy.trained_for == "tethered" and policy.frame_stack == 4
+    assert policy.trained_for == config and policy.frame_stack == 4
     assert policy.env_kwargs["residual_base"] == "paper+I+FF"
-    assert not any("wind" in name for name in record["obs_names"])  # no anemometer: the targets
+    assert not any("wind" in n for n in record["obs_names"])  # no anemometer: the targets
     # chosen on validation seeds, where it beat its base; trained within the 15-min budget's steps
     assert record["evaluations"][-1]["rms_mean"] < record["validation"]["paper_rms_mean"]
     assert record["validation"]["seed"] == VALIDATION_SEED and record["timesteps"] == 2_392_064
+    assert policy.env_kwargs["turbulence"] == TASKS[task]["turbulence"]
 
 
-def test_the_shipped_residual_on_paper_iff_plays_the_task_without_failures():
-    got = play_episodes(load_policy(str(SHIPPED_IFF)), "tethered", TASKS["wind_rejection"], TASK_SEED, 4)
-    ref = play_episodes(load_policy("paper+I+FF"), "tethered", TASKS["wind_rejection"], TASK_SEED, 4)
+@pytest.mark.parametrize("name, config, task", SHIPPED_IFF)
+def test_a_shipped_residual_on_paper_iff_plays_its_task_without_failures(name, config, task):
+    got = play_episodes(load_policy(str(SHIPPED / name)), config, TASKS[task], TASK_SEED, 4)
+    ref = play_episodes(load_policy("paper+I+FF"), config, TASKS[task], TASK_SEED, 4)
     assert not got.failed.any() and np.all(np.isfinite(got.rms))
     assert not np.array_equal(got.rms, ref.rms)  # the residual acts
