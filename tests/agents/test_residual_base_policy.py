@@ -74,7 +74,7 @@ def test_the_validation_split_uses_other_seeds():
 
 
 # the shipped residuals on paper+I+FF: (directory, configuration, the task each was trained on)
-SHIPPED_IFF = [("residual_iff_tethered", "tethered", "wind_rejection")]
+SHIPPED_IFF = [("residual_iff_tethered", "tethered", "wind_rejection"), ("residual_iff_free", "free", "turbulence")]
 
 
 @pytest.mark.parametrize("name, config, task", SHIPPED_IFF)
