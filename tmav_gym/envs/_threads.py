@@ -92,11 +92,6 @@ def run_blocks(block: Callable[..., Any], n_env: int, n_threads: int, *args: Any
     block not yet taken. ``block`` writes disjoint rows of its outputs. An exception in a block is
     raised here once no thread is still running one (so none writes while the caller recovers)."""
     nb = sim.n_blocks(n_env, n_threads)
-    team = min(n_threads, numba.get_num_threads(), nb)
-    if team <= 1:
-        for bi in range(nb):
-            block(bi * n_env // nb, (bi + 1) * n_env // nb, *args)
-        return
     taken = itertools.count()  # next() on it is atomic under the GIL
 
     def take_blocks() -> None:
@@ -105,6 +100,10 @@ def run_blocks(block: Callable[..., Any], n_env: int, n_threads: int, *args: Any
                 return
             block(bi * n_env // nb, (bi + 1) * n_env // nb, *args)
 
+    team = min(n_threads, numba.get_num_threads(), nb)
+    if team <= 1:
+        take_blocks()
+        return
     pool = _threads_pool()
     helpers = [pool.submit(take_blocks) for _ in range(team - 1)]
     try:

@@ -51,8 +51,7 @@ import math
 from collections import namedtuple
 
 import numpy as np
-from numba import njit, types
-from numba.extending import overload
+from numba import njit
 
 from .params import (
     FASTMATH,
@@ -78,20 +77,6 @@ GAMMA = 1.0 + 1.0 / math.sqrt(2.0)  # ROS2's gamma (L-stable choice)
 # lane loop differ by constants and LLVM vectorises it without run-time alias checks.
 BLOCK_LANES = 32
 _WIDTH_BLOCK = (0,) * BLOCK_LANES
-
-
-def n_lanes(width):
-    """The lane count a ``width`` argument stands for: a tuple's length (a compile-time constant in
-    compiled code) or the int itself (a run-time count)."""
-    return len(width) if isinstance(width, tuple) else int(width)
-
-
-@overload(n_lanes, inline="always")
-def _n_lanes_compiled(width):
-    if isinstance(width, types.BaseTuple):
-        count = len(width)
-        return lambda width: count
-    return lambda width: width
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
@@ -209,10 +194,10 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width):
     eq 16 for the interior nodes, with eqs 8-13 per element. ``n`` is the node count (2 in free
     flight, where the tether is ignored). Scratch and the per-element results (axis, length,
     elongation rate, axial force, which the implicit step reuses for its Jacobian) in the workspace
-    ``ws`` (``lane_workspace``); ``width``: the lane count, an int or a tuple of that length (``n_lanes``)."""
+    ``ws`` (``lane_workspace``); ``width``: the lane count."""
     axis, length, rate, tension, tmp = ws.axis, ws.length, ws.rate, ws.tension, ws.tmp
     end_force, node_pos, node_vel, air_e = ws.end_force, ws.node_pos, ws.node_vel, ws.air
-    nl = n_lanes(width)
+    nl = width
     m_v = p[P_MASS]
     g = p[P_GRAVITY]
     for l in range(nl):  # libm sin: a scalar loop of its own
@@ -307,7 +292,7 @@ def _mark_stretched_lanes(Y, D, h, n, p, active, todo, width):
     ``todo[l]`` says whether lane l newly set any element. Returns how many lanes did."""
     ne = n - 1
     nf = n - 2
-    nl = n_lanes(width)
+    nl = width
     tc = tether_constants(n, p)
     tension_only = tc.tension_only
     l_u2 = tc.l_u ** 2
@@ -344,7 +329,7 @@ def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, 
     element, for the lanes in ``todo``, into (ne + 1, 9, W) blocks kx, kv; node velocities read from Y."""
     ne = n - 1
     nf = n - 2
-    nl = n_lanes(width)
+    nl = width
     tc = tether_constants(n, p)
     l_u, ea, d = tc.l_u, tc.ea, tc.damping
     for e in range(ne):
@@ -476,21 +461,15 @@ def _factorise_fixed(kx, kv, m_node, m_vehicle, gh, nb, factors, width):
         _factor_row_fixed(kx, kv, factors, b, m_vehicle if b == nb - 1 else m_node, gh, gh2, False, width)
 
 
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _factorise_all(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, width):
     """``_factorise_lanes`` for every lane (``todo`` must be all True); a full block (``BLOCK_LANES``) at
-    its fixed width (the same arithmetic, so the same bits). Compiled code only (``_factorise_all_compiled``)."""
-    raise NotImplementedError
-
-
-@overload(_factorise_all, inline="always")
-def _factorise_all_compiled(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, width):
-    def run_time(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, width):
-        if width == BLOCK_LANES:
-            _factorise_fixed(kx.reshape(kx.size), kv.reshape(kv.size), m_node, m_vehicle, gh, nb,
-                             factors.reshape(factors.size), _WIDTH_BLOCK)
-        else:
-            _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo)
-    return run_time
+    its fixed width (the same arithmetic, so the same bits)."""
+    if width == BLOCK_LANES:
+        _factorise_fixed(kx.reshape(kx.size), kv.reshape(kv.size), m_node, m_vehicle, gh, nb,
+                         factors.reshape(factors.size), _WIDTH_BLOCK)
+    else:
+        _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
@@ -667,40 +646,29 @@ def _solve_fixed(kx, factors, m_node, m_vehicle, gh, K, sb, n, width):
                 K[S_NODES + 3 * nf + 3 * b + k, l] = sb[_at(_sb_pos(b + 1) + 3 + k, l, width)]
 
 
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _solve_all(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo, width):
-    """``_solve_lanes`` for every lane, K in place (``todo`` must be all True), at a fixed width where the
-    block has one, as ``_factorise_all``. Compiled code only."""
-    raise NotImplementedError
-
-
-@overload(_solve_all, inline="always")
-def _solve_all_compiled(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo, width):
-    def run_time(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo, width):
-        if width == BLOCK_LANES:
-            _solve_fixed(kx.reshape(kx.size), factors.reshape(factors.size), m_node, m_vehicle, gh, K,
-                         sb.reshape(sb.size), n, _WIDTH_BLOCK)
-        else:
-            _solve_lanes(kx, factors, m_node, m_vehicle, gh, K, K, n, todo)
-    return run_time
-
-
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
-def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
-    """One ROS2 step of every lane, in place (not yet projected): lane l steps from time T[l] by h
-    under its held wrench. Every width runs one compilation (a block of one lane, the single env, too):
-    a step specialised at the fixed width one ran the single env about 15 % faster but cost a new
-    user's first run a third more compiling. Inlined into its callers: one call level less to compile."""
-    _ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, Y.shape[1])
+    """``_solve_lanes`` for every lane, K in place (``todo`` must be all True); a full block at its fixed
+    width, as ``_factorise_all``."""
+    if width == BLOCK_LANES:
+        _solve_fixed(kx.reshape(kx.size), factors.reshape(factors.size), m_node, m_vehicle, gh, K,
+                     sb.reshape(sb.size), n, _WIDTH_BLOCK)
+    else:
+        _solve_lanes(kx, factors, m_node, m_vehicle, gh, K, K, n, todo)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, width):
-    """``ros2_lanes`` with the lane count ``width`` (``n_lanes``)."""
+def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
+    """One ROS2 step of every lane, in place (not yet projected): lane l steps from time T[l] by h
+    under its held wrench. Every width runs this one compilation (a block of one lane, the single env,
+    too): a step specialised at the fixed width one ran the single env about 15 % faster but cost a
+    new user's first run a third more compiling."""
+    width = Y.shape[1]
     f0, y1, k1, k2, active, kx, kv, factors = ws.f0, ws.y1, ws.k1, ws.k2, ws.active, ws.kx, ws.kv, ws.factors
     axis, length, rate, tension, geo_tension = ws.axis, ws.length, ws.rate, ws.tension, ws.geo_tension
     todo, sb = ws.todo, ws.sb
     m = Y.shape[0]
-    nl = n_lanes(width)
+    nl = width
     rates_lanes(Y, wrench, T, 0.0, p, winds, gusts, lo, n, f0, ws, width)
     if p[P_TETHER_ON] == 0.0:  # nothing stiff: ROS2 with J = 0 is Heun's rule
         for j in range(m):
