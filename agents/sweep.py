@@ -52,7 +52,9 @@ def config_for_seed(text: str, seed: int) -> str:
         body = [line for line in lines[start + 1:end] if not re.match(r"\s*seed\s*=", line)]
         lines = lines[:start + 1] + [f"seed = {seed}"] + body + lines[end:]
     out = "\n".join(lines) + "\n"
-    assert parse_toml(out)["run"]["seed"] == seed  # what the trial trains with
+    # parsed here, not in an assert (gone under python -O): a config that is not TOML fails now
+    if parse_toml(out)["run"]["seed"] != seed:
+        raise ConfigError(f"could not be set to {seed} in the config's text", "run.seed")
     return out
 
 
