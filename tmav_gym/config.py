@@ -425,6 +425,32 @@ class ControllerParams(Section):
         return c
 
 
+@dataclass(frozen=True)
+class WinchParams(Section):
+    """A ground winch at the anchor (``physics.winch``; not in the paper, its future work). Off by
+    default: the paper's fixed tether. The tether's ``length`` is then the paid-out length at the start."""
+
+    enabled: bool = flag(False)
+    speed_max: float = number(2.0, gt=0.0)  # m/s, pay-out / reel-in limit (tethered-drone winches: 1-3 m/s)
+    accel_max: float = number(4.0, gt=0.0)  # m/s^2, the speed loop's acceleration limit
+    speed_gain: float = number(10.0, gt=0.0)  # 1/s, speed loop: drum acceleration per m/s of speed error
+    torque_max: float = number(3.0, gt=0.0)  # N m, motor torque limit (60 N on the cable at the radius below)
+    drum_radius: float = number(0.05, gt=0.0)  # m
+    drum_inertia: float = number(0.005, gt=0.0)  # kg m^2, drum + motor (2 kg on the cable)
+    # shortest / longest paid-out length. 3 m with 9 nodes: the fixed integrator is stable down to
+    # elements of about 0.31 m at 2 ms (``sim.MAX_NODES_FIXED``: 33 nodes on 10 m)
+    length_min: float = number(3.0, gt=0.0)  # m
+    length_max: float = number(30.0, gt=0.0)  # m
+
+    def check(self) -> None:
+        if self.length_min >= self.length_max:
+            raise ConfigError(f"must be below length_max = {self.length_max} m, got {self.length_min!r}", "length_min")
+
+
+# s/m, the largest physics step per unstretched element length the fixed integrator is stable at
+# with margin: ``sim.MAX_NODES_FIXED`` (33) nodes on the paper's 10 m at 2 ms (a test ties them)
+FIXED_STEP_PER_ELEMENT_MAX = 0.002 * 32 / 10.0
+
 ATTITUDE_MODES = ("geometric", "ideal")
 INTEGRATORS = ("fixed", "accurate")
 
@@ -457,7 +483,24 @@ class SimConfig(Section):
     controller: ControllerParams = table(ControllerParams)
     attitude: AttitudeParams = table(AttitudeParams)
     sim: SimParams = table(SimParams)
+    winch: WinchParams = table(WinchParams)
     tethered: bool = flag(True)
+
+    def check(self) -> None:
+        w, t = self.winch, self.tether
+        if not w.enabled:
+            return
+        if not self.tethered:
+            raise ConfigError("a winch needs the tether (tethered = true)", "winch.enabled")
+        if not w.length_min <= t.length <= w.length_max:
+            raise ConfigError(f"the paid-out length at the start must be within the winch's [{w.length_min}, "
+                              f"{w.length_max}] m, got {t.length!r}", "tether.length")
+        ratio = self.sim.sim_dt * (t.n_nodes - 1) / w.length_min
+        if self.sim.integrator == "fixed" and ratio > FIXED_STEP_PER_ELEMENT_MAX:
+            raise ConfigError(
+                f"{t.n_nodes} nodes on {w.length_min} m at sim_dt = {self.sim.sim_dt} s: step / element length "
+                f"{ratio:.4f} s/m is beyond the fixed integrator's {FIXED_STEP_PER_ELEMENT_MAX} s/m; lengthen "
+                "length_min, use fewer nodes or the accurate integrator", "winch.length_min")
 
     @property
     def n_nodes(self) -> int:
@@ -489,6 +532,11 @@ class SimConfig(Section):
             p[P.P_ATT_KW1 + k] = 2.0 * a.damping_ratio * a.bandwidth * inertia
         p[P.P_ATT_IDEAL] = 1.0 if a.mode == "ideal" else 0.0
         p[P.P_YAW_CMD] = a.yaw
+        w = self.winch
+        p[P.P_WINCH_ON] = 1.0 if (w.enabled and self.tethered) else 0.0
+        p[P.P_WINCH_SPEED_MAX], p[P.P_WINCH_ACCEL_MAX], p[P.P_WINCH_GAIN] = w.speed_max, w.accel_max, w.speed_gain
+        p[P.P_WINCH_TORQUE_MAX], p[P.P_DRUM_RADIUS], p[P.P_DRUM_INERTIA] = w.torque_max, w.drum_radius, w.drum_inertia
+        p[P.P_LENGTH_MIN], p[P.P_LENGTH_MAX] = w.length_min, w.length_max
         return p
 
     def controller_array(self) -> np.ndarray:

@@ -23,16 +23,20 @@ from .physics.params import (
     P_LINEAR_DENSITY,
     P_TETHER_LENGTH,
     P_TETHER_ON,
+    P_WINCH_ON,
     P_YAW_CMD,
+    D_LENGTH,
     S_NODES,
     S_OMEGA,
     S_POS,
     S_QUAT,
     S_VEL,
+    drum_row,
     state_size,
 )
 from .physics.statics import following_velocities, ground_coil, static_tether
-from .physics.tether import element_axial, element_end_forces, tether_constants
+from .physics.tether import element_axial, element_end_forces, tether_constants, tether_constants_at
+from .physics.winch import drum_step_into, drum_tension, tether_lanes
 from .physics.vehicle import _rotation9
 from .physics.wind import _wind_velocity3
 
@@ -54,15 +58,17 @@ MAX_NODES_FIXED = 33
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def advance(state, thrust_cmd, t, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps):
+def advance(state, thrust_cmd, t, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps,
+            drum_cmd=None):
     """A control step of one simulation: saturate the command (f_min, f_max, phi_max), then
     ``n_substeps`` physics steps; returns the new state. A block of one lane (``advance_block``): the
-    same compiled code, and so the same bits, as the single env and as env i of a batch."""
+    same compiled code, and so the same bits, as the single env and as env i of a batch.
+    ``drum_cmd``: with a winch (a state with the drum rows), the drum speed command (m/s, (1,))."""
     m = state.shape[0]
     out = np.empty((1, m))
     advance_block(state.copy().reshape(1, m), thrust_cmd.copy().reshape(1, 3), np.full(1, t), 0, 1, h, n_substeps,
                   p, c, wind.copy().reshape(1, wind.shape[0]), gusts.copy().reshape(1, gusts.shape[0], 3), n,
-                  integrator, accurate_substeps, out)
+                  integrator, accurate_substeps, drum_cmd, out)
     return out[0]
 
 
@@ -101,18 +107,27 @@ def tether_readout_into(state, t, p, wind, gusts, n, nodes_out):
             nodes_out[b + 1, k] = state[S_NODES + 3 * b + k]
     if p[P_TETHER_ON] == 0.0:
         return 0.0, 0.0, 0.0, 0.0, 0.0
-    tc = tether_constants(n, p)
+    winch = state.shape[0] > iv + 3 * nf  # a winch state: the drum rows after the nodes' (``physics.winch``)
+    length = state[iv + 3 * nf] if winch else p[P_TETHER_LENGTH]
+    tc = tether_constants_at(n, p, length) if winch else tether_constants(n, p)
     l_u, ea, d, tension_only = tc.l_u, tc.ea, tc.damping, tc.tension_only
     # the anchor's element: from O (at rest) to node 1 (the vehicle when n = 2)
     j1 = iv if nf > 0 else S_VEL
-    _, _, _, _, _, t_anchor = element_axial(nodes_out[1, 0], nodes_out[1, 1], nodes_out[1, 2], state[j1],
-                                            state[j1 + 1], state[j1 + 2], l_u, ea, d, tension_only)
+    if winch:
+        t_anchor = drum_tension(nodes_out[1, 0], nodes_out[1, 1], nodes_out[1, 2], state[j1], state[j1 + 1],
+                                state[j1 + 2], length, state[iv + 3 * nf + 1], n, p)
+    else:
+        _, _, _, _, _, t_anchor = element_axial(nodes_out[1, 0], nodes_out[1, 1], nodes_out[1, 2], state[j1],
+                                                state[j1 + 1], state[j1 + 2], l_u, ea, d, tension_only)
     # the vehicle's element: from node n - 2 (the anchor when n = 2) to the vehicle
     va0 = va1 = va2 = 0.0
     if nf > 0:
         ja = iv + 3 * (nf - 1)
         va0, va1, va2 = state[ja], state[ja + 1], state[ja + 2]
     vb0, vb1, vb2 = state[S_VEL], state[S_VEL + 1], state[S_VEL + 2]
+    if winch and nf == 0:  # the vehicle's element is the drum's: the cable leaves the drum at its speed
+        kappa = state[iv + 3 * nf + 1] / l_u if state[0] ** 2 + state[1] ** 2 + state[2] ** 2 > l_u * l_u else 0.0
+        va0, va1, va2 = kappa * nodes_out[1, 0], kappa * nodes_out[1, 1], kappa * nodes_out[1, 2]
     t0, t1, t2, _, _, t_vehicle = element_axial(
         nodes_out[n - 1, 0] - nodes_out[n - 2, 0], nodes_out[n - 1, 1] - nodes_out[n - 2, 1],
         nodes_out[n - 1, 2] - nodes_out[n - 2, 2], vb0 - va0, vb1 - va1, vb2 - va2, l_u, ea, d, tension_only)
@@ -162,7 +177,7 @@ def run_baseline(state0, target, t0, h, n_steps, ctrl_every, p, c, wind, gusts, 
             b0, b1, b2 = _baseline_command3(y, target, c)
             CMD[0, 0], CMD[1, 0], CMD[2, 0] = _saturate3(b0, b1, b2, c)
         T[0] = t
-        _advance_lanes(Y, CMD, T, 0, h, 1, p, winds, gusts1, n, integrator, accurate_substeps, ws)
+        _advance_lanes(Y, CMD, T, 0, h, 1, p, winds, gusts1, n, integrator, accurate_substeps, ws, None)
         if (k + 1) % record_every == 0:
             r = (k + 1) // record_every
             states[r] = y
@@ -183,6 +198,7 @@ def initial_state(
     quaternion=(1.0, 0.0, 0.0, 0.0),
     omega=(0.0, 0.0, 0.0),
     follow_time: float = 1.0,
+    length: float | None = None,
 ) -> np.ndarray:
     """A state with the vehicle at ``position`` (m) and the tether in its static shape
     (``physics.statics.static_tether``: hanging, draped or partly on the ground).
@@ -191,8 +207,19 @@ def initial_state(
     When the vehicle moves, the interior nodes move as the dampers would have pulled them along
     for ``follow_time`` (s; ``physics.statics.following_velocities``): a hanging tether then starts
     at its static tension instead of a damper force of hundreds of newtons.
+
+    With a winch (``params[P_WINCH_ON]``) the state ends with the drum rows: the paid-out length
+    ``length`` (m; default the tether's length in ``params``) at rest.
     """
-    y = np.zeros(state_size(n_nodes))
+    winch = params[P_WINCH_ON] != 0.0
+    if length is not None:
+        if not winch:
+            raise ValueError("initial_state: a length is a winch's paid-out length; these params have no winch")
+        params = params.copy()
+        params[P_TETHER_LENGTH] = length
+    y = np.zeros(state_size(n_nodes, winch))
+    if winch:
+        y[drum_row(n_nodes) + D_LENGTH] = params[P_TETHER_LENGTH]
     y[S_POS:S_POS + 3] = position
     y[S_VEL:S_VEL + 3] = velocity
     y[S_QUAT:S_QUAT + 4] = quaternion
@@ -255,12 +282,14 @@ def _attitude_wrench_lanes(Y, CMD, ATT, p, wrench):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
-def _advance_lanes(Y, CMD, T, lo, h, n_substeps, p, winds, gusts, n, integrator, accurate_substeps, ws):
+def _advance_lanes(Y, CMD, T, lo, h, n_substeps, p, winds, gusts, n, integrator, accurate_substeps, ws, drum_cmds):
     """A control step of every lane of a block, in place: the saturated commands CMD (3, W) held,
-    ``n_substeps`` physics steps of h from the times T (W,) (the attitude loop, then the integrator:
+    ``n_substeps`` physics steps of h from the times T (W,) (the attitude loop, the winch's drum law
+    when ``drum_cmds`` (N,) holds the lanes' drum speed commands from index lo, then the integrator:
     one ROS2 step, or ``accurate_substeps`` of them with INTEGRATOR_ACCURATE). ``ws``: a
     ``lane_workspace``. Inlined into its two callers (``advance_block``, ``run_baseline``)."""
     w = Y.shape[1]
+    tl = tether_lanes(drum_cmds, w)
     ATT = np.empty((10, w))
     t_step = np.empty(w)
     substeps = accurate_substeps if integrator == INTEGRATOR_ACCURATE else 1
@@ -269,14 +298,16 @@ def _advance_lanes(Y, CMD, T, lo, h, n_substeps, p, winds, gusts, n, integrator,
         for l in range(w):
             t_step[l] = T[l] + k * h
         _attitude_wrench_lanes(Y, CMD, ATT, p, ws.wrench)
-        ros2_substeps(Y, ws.wrench, t_step, h, substeps, p, winds, gusts, lo, n, ws)
+        drum_step_into(tl, drum_cmds, Y, p, n, lo, w)
+        ros2_substeps(Y, ws.wrench, t_step, h, substeps, p, winds, gusts, lo, n, ws, tl)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def advance_block(states, thrust_cmds, times, lo, hi, h, n_substeps, p, c, winds, gusts, n, integrator,
-                  accurate_substeps, out):
+                  accurate_substeps, drum_cmds, out):
     """``advance`` for simulations lo..hi-1 of a batch as one block of lanes: rows of ``states`` (N, m),
-    ``thrust_cmds`` (N, 3), ``times`` (N,), ``winds``, ``gusts`` in; the new states into rows of ``out``.
+    ``thrust_cmds`` (N, 3), ``times`` (N,), ``winds``, ``gusts``, ``drum_cmds`` (N,; None without a
+    winch) in; the new states into rows of ``out``.
     Inlined into its callers: LLVM re-optimises everything a compiled function calls at every level of
     the call chain, so a level less is compile time saved."""
     # a caller passing constants (the single env's block 0..1) makes lo and hi literal types here; the
@@ -294,7 +325,7 @@ def advance_block(states, thrust_cmds, times, lo, hi, h, n_substeps, p, c, winds
         CMD[0, l], CMD[1, l], CMD[2, l] = _saturate3(thrust_cmds[i, 0], thrust_cmds[i, 1], thrust_cmds[i, 2], c)
         T[l] = times[i]
     _advance_lanes(Y, CMD, T, lo, h, n_substeps, p, winds, gusts, n, integrator, accurate_substeps,
-                   lane_workspace(n, m, w))
+                   lane_workspace(n, m, w), drum_cmds)
     for l in range(w):
         for j in range(m):
             out[lo + l, j] = Y[j, l]
@@ -302,7 +333,7 @@ def advance_block(states, thrust_cmds, times, lo, hi, h, n_substeps, p, c, winds
 
 @njit(cache=True, parallel=True)
 def advance_batch(states, thrust_cmds, times, h, n_substeps, p, c, winds, gusts, n, integrator, accurate_substeps,
-                  n_threads):
+                  n_threads, drum_cmds=None):
     """``advance`` for a batch: states (N, m), commands (N, 3), times (N,), winds (N, N_WIND),
     gusts (N, k, 3); blocks of lanes (``advance_block``, ``n_blocks``) in parallel. Returns new states (N, m)."""
     n_env = states.shape[0]
@@ -310,5 +341,5 @@ def advance_batch(states, thrust_cmds, times, h, n_substeps, p, c, winds, gusts,
     nb = n_blocks(n_env, n_threads)
     for bi in prange(nb):
         advance_block(states, thrust_cmds, times, bi * n_env // nb, (bi + 1) * n_env // nb, h, n_substeps, p, c,
-                      winds, gusts, n, integrator, accurate_substeps, out)
+                      winds, gusts, n, integrator, accurate_substeps, drum_cmds, out)
     return out

@@ -53,10 +53,10 @@ def test_a_simulation_gets_the_same_bits_in_any_block():
     gusts = np.random.default_rng(1).normal(0.0, 1.0, (N, 40, 3))
     winds[:, P.W_GUST_DT] = 0.05
     whole = np.empty_like(states)
-    sim.advance_block(states, cmds, times, 0, N, h, 10, p, c, winds, gusts, n, code, sub, whole)
+    sim.advance_block(states, cmds, times, 0, N, h, 10, p, c, winds, gusts, n, code, sub, None, whole)
     for lo, hi in [(0, 1), (5, 6), (N - 1, N), (3, 10), (7, N), (0, sim.BLOCK_LANES), (N - sim.BLOCK_LANES, N)]:
         part = np.full_like(states, np.nan)
-        sim.advance_block(states, cmds, times, lo, hi, h, 10, p, c, winds, gusts, n, code, sub, part)
+        sim.advance_block(states, cmds, times, lo, hi, h, 10, p, c, winds, gusts, n, code, sub, None, part)
         assert np.array_equal(part[lo:hi], whole[lo:hi]), (lo, hi)
     for threads in (1, 2, 3):
         assert np.array_equal(sim.advance_batch(states, cmds, times, h, 10, p, c, winds, gusts, n, code, sub, threads),

@@ -392,7 +392,7 @@ def step_block(lo, hi, actions, states, times, times1, h, n_substeps, p, c, wind
     for i in range(lo, hi):
         prepare_one(actions[i], states[i], targets[i], c, e, a[i], cmd[i])
     sim.advance_block(states, cmd, times, lo, hi, h, n_substeps, p, c, winds, gusts, n, integrator, accurate_substeps,
-                      new)
+                      None, new)
     for i in range(lo, hi):
         observe_one(new[i], states[i], times1[i], p, c, winds[i], gusts[i], n, targets[i], a[i], prev_actions[i],
                     cmd[i], noise[i, noise_row[i]], noise_std, obs_high, e, armed[i], remaining[i], obs[i], rec[i],

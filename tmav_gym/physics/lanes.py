@@ -68,6 +68,21 @@ from .params import (
 from .tether import element_axial, element_end_forces, element_jacobian9, tether_constants
 from .vehicle import _angular_acceleration3, _frame_drag3, _quaternion_rate4
 from .wind import _wind_velocity3
+from .winch import (
+    TL_DRAG_K,
+    TL_HALF_WEIGHT,
+    TL_LU,
+    TL_NODE_MASS,
+    block_mass,
+    convect_into,
+    drum_material_velocity_into,
+    drum_rates_into,
+    fill_tether_lanes,
+    flat_value,
+    keep_matrix_mass,
+    lane_value,
+    project_drum,
+)
 
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)  # ROS2's gamma (L-stable choice)
 
@@ -186,7 +201,7 @@ def lane_workspace(n, m, w):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width):
+def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width, tl):
     """F(Y) into DY for every lane: the time derivative of each state under its held wrench (4, W)
     [f, tau_1..3], lane l at time T[l] + dt in the wind ``winds[lo + l]``, ``gusts[lo + l]``.
 
@@ -194,7 +209,8 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width):
     eq 16 for the interior nodes, with eqs 8-13 per element. ``n`` is the node count (2 in free
     flight, where the tether is ignored). Scratch and the per-element results (axis, length,
     elongation rate, axial force, which the implicit step reuses for its Jacobian) in the workspace
-    ``ws`` (``lane_workspace``); ``width``: the lane count."""
+    ``ws`` (``lane_workspace``); ``width``: the lane count. ``tl``: a winch block's per-lane tether
+    quantities (``physics.winch``; filled here from Y's drum rows), None without a winch."""
     axis, length, rate, tension, tmp = ws.axis, ws.length, ws.rate, ws.tension, ws.tmp
     end_force, node_pos, node_vel, air_e = ws.end_force, ws.node_pos, ws.node_vel, ws.air
     nl = width
@@ -228,6 +244,7 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width):
         ne = n - 1
         tc = tether_constants(n, p)
         l_u, ea, d, tension_only, kd, half_weight = tc.l_u, tc.ea, tc.damping, tc.tension_only, tc.drag_k, tc.half_weight
+        fill_tether_lanes(tl, Y, p, n, nl)
         # per element e and lane l, the flat index i = e W + l (its far node: i + W): each loop below
         # then runs over all elements at once, and LLVM vectorises the drag's (one loop per element
         # would rerun the vectorised loop's run-time checks for only W lanes)
@@ -242,6 +259,7 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width):
             for e in range(ne):
                 for l in range(nl):
                     air_e[k, e, l] = tmp[_T_AIR + k, l]
+        drum_material_velocity_into(tl, node_pos, node_vel, nl)
         x = node_pos.reshape(3, n * nl)
         v = node_vel.reshape(3, n * nl)
         u = air_e.reshape(3, ne * nl)
@@ -252,14 +270,16 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width):
         ef = end_force.reshape(6, (ne + 1) * nl)
         for i in range(ne * nl):
             j = i + nl
+            lu = flat_value(tl, TL_LU, l_u, i, nl)
             t[0, i], t[1, i], t[2, i], ls[i], lr[i], te[i] = element_axial(
                 x[0, j] - x[0, i], x[1, j] - x[1, i], x[2, j] - x[2, i], v[0, j] - v[0, i], v[1, j] - v[1, i],
-                v[2, j] - v[2, i], l_u, ea, d, tension_only)
+                v[2, j] - v[2, i], lu, ea, d, tension_only)
         for i in range(ne * nl):
             j = i + nl
             ef[0, i], ef[1, i], ef[2, i], ef[3, i], ef[4, i], ef[5, i] = element_end_forces(
                 t[0, i], t[1, i], t[2, i], te[i], u[0, i] - 0.5 * (v[0, i] + v[0, j]),
-                u[1, i] - 0.5 * (v[1, i] + v[1, j]), u[2, i] - 0.5 * (v[2, i] + v[2, j]), kd, half_weight)
+                u[1, i] - 0.5 * (v[1, i] + v[1, j]), u[2, i] - 0.5 * (v[2, i] + v[2, j]),
+                flat_value(tl, TL_DRAG_K, kd, i, nl), flat_value(tl, TL_HALF_WEIGHT, half_weight, i, nl))
         # block b (node b + 1; the last is the vehicle, eq 17) is element b's far end and element
         # b + 1's near end (the zero element after the last for the vehicle)
         for b in range(ne):
@@ -272,7 +292,9 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width):
         DYf = DY.reshape(Y.shape[0] * nl)
         for i in range(3 * nf * nl):  # rows S_NODES.. and iv.. as one run each
             DYf[S_NODES * nl + i] = Yf[iv * nl + i]
-            DYf[iv * nl + i] /= mi
+            DYf[iv * nl + i] /= flat_value(tl, TL_NODE_MASS, mi, i, nl)
+        convect_into(tl, node_pos, node_vel, DY, n, nl)
+        drum_rates_into(tl, Y, DY, n, nl)
     for l in range(nl):
         for k in range(3):
             DY[S_POS + k, l] = Y[S_VEL + k, l]
@@ -286,7 +308,7 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _mark_stretched_lanes(Y, D, h, n, p, active, todo, width):
+def _mark_stretched_lanes(Y, D, h, n, p, active, todo, width, tl):
     """For the lanes l with ``todo[l]``: set ``active[e, l]`` for every element stretched (its axial
     law active) at Y or at the explicit prediction Y + h D (positions only; h = 0: at Y alone); then
     ``todo[l]`` says whether lane l newly set any element. Returns how many lanes did."""
@@ -295,7 +317,7 @@ def _mark_stretched_lanes(Y, D, h, n, p, active, todo, width):
     nl = width
     tc = tether_constants(n, p)
     tension_only = tc.tension_only
-    l_u2 = tc.l_u ** 2
+    l_u = tc.l_u
     grew = np.zeros(nl, dtype=np.bool_)
     for e in range(ne):
         ib = _block_pos(e, nf)
@@ -309,9 +331,10 @@ def _mark_stretched_lanes(Y, D, h, n, p, active, todo, width):
             if not near:
                 x0 = y0 = z0 = px0 = py0 = pz0 = 0.0
             x1, y1, z1 = Y[ib, l], Y[ib + 1, l], Y[ib + 2, l]
-            stretched = (x1 - x0) ** 2 + (y1 - y0) ** 2 + (z1 - z0) ** 2 > l_u2
+            lu2 = lane_value(tl, TL_LU, l_u, l) ** 2
+            stretched = (x1 - x0) ** 2 + (y1 - y0) ** 2 + (z1 - z0) ** 2 > lu2
             px1, py1, pz1 = x1 + h * D[ib, l], y1 + h * D[ib + 1, l], z1 + h * D[ib + 2, l]
-            stretched_ahead = (px1 - px0) ** 2 + (py1 - py0) ** 2 + (pz1 - pz0) ** 2 > l_u2
+            stretched_ahead = (px1 - px0) ** 2 + (py1 - py0) ** 2 + (pz1 - pz0) ** 2 > lu2
             was = active[e, l]
             newly = (stretched | stretched_ahead | (not tension_only)) & (not was)
             active[e, l] = was | newly
@@ -324,7 +347,7 @@ def _mark_stretched_lanes(Y, D, h, n, p, active, todo, width):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, todo, width):
+def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, todo, width, tl):
     """The exact Jacobian blocks of the axial forces (eqs 8-10, ``tether.element_jacobian9``) of every
     element, for the lanes in ``todo``, into (ne + 1, 9, W) blocks kx, kv; node velocities read from Y."""
     ne = n - 1
@@ -344,7 +367,7 @@ def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, 
                 ax = ay = az = 0.0
             bx, bv = element_jacobian9(active[e, l], length[e, l], axis[0, e, l], axis[1, e, l], axis[2, e, l],
                                        Y[jb, l] - ax, Y[jb + 1, l] - ay, Y[jb + 2, l] - az, rate[e, l],
-                                       tension[e, l], l_u, ea, d)
+                                       tension[e, l], lane_value(tl, TL_LU, l_u, l), ea, d)
             _store9_lane(kx, e, 0, l, bx)
             _store9_lane(kv, e, 0, l, bv)
 
@@ -417,7 +440,7 @@ def _stiffness9(x, v, gh, gh2):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo):
+def _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, tl):
     """Block Thomas forward factorisation of S = M - gh Kv - gh^2 Kx for the lanes in ``todo``, into the
     stack ``factors`` (inverted pivots, multipliers, off-diagonals). Block b is node b + 1 (b = 0..nb-1,
     the last the vehicle of mass m_vehicle, the others of mass m_node); element e joins blocks e - 1
@@ -425,7 +448,8 @@ def _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo):
     nl = kx.shape[2]
     gh2 = gh * gh
     for b in range(nb):
-        mb = m_vehicle if b == nb - 1 else m_node
+        vehicle = b == nb - 1
+        mb = m_vehicle if vehicle else m_node
         first = b == 0
         bp = b - 1 if b >= 1 else 0
         for l in range(nl):
@@ -433,43 +457,44 @@ def _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo):
                 continue
             o, mu, piv = _pivot_block(_stiffness9(_load9(kx, b, 0, l), _load9(kv, b, 0, l), gh, gh2),
                                       _stiffness9(_load9(kx, b + 1, 0, l), _load9(kv, b + 1, 0, l), gh, gh2),
-                                      mb, _load9(factors, bp, F_PIV, l), first)
+                                      block_mass(tl, mb, vehicle, l), _load9(factors, bp, F_PIV, l), first)
             _store9_lane(factors, b, F_OFF, l, o)
             _store9_lane(factors, b, F_MULT, l, mu)
             _store9_lane(factors, b, F_PIV, l, piv)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
-def _factor_row_fixed(kx, kv, factors, b, mb, gh, gh2, first, width):
+def _factor_row_fixed(kx, kv, factors, b, mb, vehicle, gh, gh2, first, width, tl):
     for l in range(len(width)):
         o, mu, piv = _pivot_block(
             _stiffness9(_load9_flat(kx, 9 * b, l, width), _load9_flat(kv, 9 * b, l, width), gh, gh2),
             _stiffness9(_load9_flat(kx, 9 * b + 9, l, width), _load9_flat(kv, 9 * b + 9, l, width), gh, gh2),
-            mb, _ZERO9 if first else _load9_flat(factors, N_FACTOR_ROWS * (b - 1) + F_PIV, l, width), first)
+            block_mass(tl, mb, vehicle, l), _ZERO9 if first else _load9_flat(factors, N_FACTOR_ROWS * (b - 1) + F_PIV, l, width), first)
         _store9_flat(factors, N_FACTOR_ROWS * b + F_OFF, l, o, width)
         _store9_flat(factors, N_FACTOR_ROWS * b + F_MULT, l, mu, width)
         _store9_flat(factors, N_FACTOR_ROWS * b + F_PIV, l, piv, width)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _factorise_fixed(kx, kv, m_node, m_vehicle, gh, nb, factors, width):
+def _factorise_fixed(kx, kv, m_node, m_vehicle, gh, nb, factors, width, tl):
     """``_factorise_lanes`` for every lane at the compile-time width ``len(width)``, on flat views of
     the stacks (the first block apart: no block above it)."""
     gh2 = gh * gh
-    _factor_row_fixed(kx, kv, factors, 0, m_vehicle if nb == 1 else m_node, gh, gh2, True, width)
+    _factor_row_fixed(kx, kv, factors, 0, m_vehicle if nb == 1 else m_node, nb == 1, gh, gh2, True, width, tl)
     for b in range(1, nb):
-        _factor_row_fixed(kx, kv, factors, b, m_vehicle if b == nb - 1 else m_node, gh, gh2, False, width)
+        _factor_row_fixed(kx, kv, factors, b, m_vehicle if b == nb - 1 else m_node, b == nb - 1, gh, gh2, False,
+                          width, tl)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
-def _factorise_all(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, width):
+def _factorise_all(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, width, tl):
     """``_factorise_lanes`` for every lane (``todo`` must be all True); a full block (``BLOCK_LANES``) at
     its fixed width (the same arithmetic, so the same bits)."""
     if width == BLOCK_LANES:
         _factorise_fixed(kx.reshape(kx.size), kv.reshape(kv.size), m_node, m_vehicle, gh, nb,
-                         factors.reshape(factors.size), _WIDTH_BLOCK)
+                         factors.reshape(factors.size), _WIDTH_BLOCK, tl)
     else:
-        _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo)
+        _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, tl)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
@@ -514,7 +539,7 @@ def _backward_rows(k, x, off, piv):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _solve_lanes(kx, factors, m_node, m_vehicle, gh, R, K, n, todo):
+def _solve_lanes(kx, factors, m_node, m_vehicle, gh, R, K, n, todo, tl):
     """Solve (I - gh J) K = R for the lanes in ``todo``: the right-hand side M rv + gh Kx rx forward
     eliminated, back substitution, then kpos = rx + gh kvel; translational blocks of R in, of K out
     (K may be R; K's other rows are left alone)."""
@@ -525,7 +550,8 @@ def _solve_lanes(kx, factors, m_node, m_vehicle, gh, R, K, n, todo):
         iv = _block_vel(b, nf)
         first = b == 0
         ivp = iv if first else _block_vel(b - 1, nf)
-        mb = m_vehicle if b == nb - 1 else m_node
+        vehicle = b == nb - 1
+        mb = m_vehicle if vehicle else m_node
         for l in range(nl):
             if not todo[l]:
                 continue
@@ -533,7 +559,7 @@ def _solve_lanes(kx, factors, m_node, m_vehicle, gh, R, K, n, todo):
             if first:
                 p = (0.0, 0.0, 0.0)
             K[iv, l], K[iv + 1, l], K[iv + 2, l] = _forward_rows(
-                mb, (R[iv, l], R[iv + 1, l], R[iv + 2, l]), _kx_coupling_lane(kx, b, gh, R, nf, l),
+                block_mass(tl, mb, vehicle, l), (R[iv, l], R[iv + 1, l], R[iv + 2, l]), _kx_coupling_lane(kx, b, gh, R, nf, l),
                 _kx_coupling_lane(kx, b + 1, gh, R, nf, l), p, _load9(factors, b, F_MULT, l))
     for b in range(nb - 1, -1, -1):
         iv = _block_vel(b, nf)
@@ -581,13 +607,13 @@ def _coupling_fixed(kx, e, gh, sb, l, width):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
-def _forward_fixed(kx, factors, mb, gh, sb, b, first, width):
+def _forward_fixed(kx, factors, mb, vehicle, gh, sb, b, first, width, tl):
     iv = _sb_pos(b + 1) + 3
     for l in range(len(width)):
         p = (0.0, 0.0, 0.0)
         if not first:
             p = (sb[_at(iv - 6, l, width)], sb[_at(iv - 5, l, width)], sb[_at(iv - 4, l, width)])
-        v = _forward_rows(mb, (sb[_at(iv, l, width)], sb[_at(iv + 1, l, width)], sb[_at(iv + 2, l, width)]),
+        v = _forward_rows(block_mass(tl, mb, vehicle, l), (sb[_at(iv, l, width)], sb[_at(iv + 1, l, width)], sb[_at(iv + 2, l, width)]),
                           _coupling_fixed(kx, b, gh, sb, l, width), _coupling_fixed(kx, b + 1, gh, sb, l, width), p,
                           _load9_flat(factors, N_FACTOR_ROWS * b + F_MULT, l, width))
         sb[_at(iv, l, width)], sb[_at(iv + 1, l, width)], sb[_at(iv + 2, l, width)] = v
@@ -611,7 +637,7 @@ def _backward_fixed(factors, gh, sb, b, last, width):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _solve_fixed(kx, factors, m_node, m_vehicle, gh, K, sb, n, width):
+def _solve_fixed(kx, factors, m_node, m_vehicle, gh, K, sb, n, width, tl):
     """``_solve_lanes`` for every lane, K in place (rows (m, W)), at the compile-time width
     ``len(width)``: the translational rows gathered into the solve buffer ``sb``, solved there
     (first and last blocks apart), and scattered back."""
@@ -629,9 +655,9 @@ def _solve_fixed(kx, factors, m_node, m_vehicle, gh, K, sb, n, width):
             for l in range(nl):
                 sb[_at(_sb_pos(b + 1) + k, l, width)] = K[S_NODES + 3 * b + k, l]
                 sb[_at(_sb_pos(b + 1) + 3 + k, l, width)] = K[S_NODES + 3 * nf + 3 * b + k, l]
-    _forward_fixed(kx, factors, m_vehicle if nb == 1 else m_node, gh, sb, 0, True, width)
+    _forward_fixed(kx, factors, m_vehicle if nb == 1 else m_node, nb == 1, gh, sb, 0, True, width, tl)
     for b in range(1, nb):
-        _forward_fixed(kx, factors, m_vehicle if b == nb - 1 else m_node, gh, sb, b, False, width)
+        _forward_fixed(kx, factors, m_vehicle if b == nb - 1 else m_node, b == nb - 1, gh, sb, b, False, width, tl)
     _backward_fixed(factors, gh, sb, nb - 1, True, width)
     for b in range(nb - 2, -1, -1):
         _backward_fixed(factors, gh, sb, b, False, width)
@@ -647,18 +673,18 @@ def _solve_fixed(kx, factors, m_node, m_vehicle, gh, K, sb, n, width):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
-def _solve_all(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo, width):
+def _solve_all(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo, width, tl):
     """``_solve_lanes`` for every lane, K in place (``todo`` must be all True); a full block at its fixed
     width, as ``_factorise_all``."""
     if width == BLOCK_LANES:
         _solve_fixed(kx.reshape(kx.size), factors.reshape(factors.size), m_node, m_vehicle, gh, K,
-                     sb.reshape(sb.size), n, _WIDTH_BLOCK)
+                     sb.reshape(sb.size), n, _WIDTH_BLOCK, tl)
     else:
-        _solve_lanes(kx, factors, m_node, m_vehicle, gh, K, K, n, todo)
+        _solve_lanes(kx, factors, m_node, m_vehicle, gh, K, K, n, todo, tl)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
+def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, tl):
     """One ROS2 step of every lane, in place (not yet projected): lane l steps from time T[l] by h
     under its held wrench. Every width runs this one compilation (a block of one lane, the single env,
     too): a step specialised at the fixed width one ran the single env about 15 % faster but cost a
@@ -669,12 +695,12 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
     todo, sb = ws.todo, ws.sb
     m = Y.shape[0]
     nl = width
-    rates_lanes(Y, wrench, T, 0.0, p, winds, gusts, lo, n, f0, ws, width)
+    rates_lanes(Y, wrench, T, 0.0, p, winds, gusts, lo, n, f0, ws, width, tl)
     if p[P_TETHER_ON] == 0.0:  # nothing stiff: ROS2 with J = 0 is Heun's rule
         for j in range(m):
             for l in range(nl):
                 y1[j, l] = Y[j, l] + h * f0[j, l]
-        rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, ws, width)
+        rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, ws, width, tl)
         for j in range(m):
             for l in range(nl):
                 Y[j, l] = Y[j, l] + 0.5 * h * (f0[j, l] + k2[j, l])
@@ -690,11 +716,12 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
             geo_tension[e, l] = max(tension[e, l], 0.0)
     for l in range(nl):
         todo[l] = True
-    _mark_stretched_lanes(Y, f0, h, n, p, active, todo, width)
+    keep_matrix_mass(tl, nl)
+    _mark_stretched_lanes(Y, f0, h, n, p, active, todo, width, tl)
     for l in range(nl):
         todo[l] = True
-    _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, width)
-    _factorise_all(kx, kv, m_node, m_vehicle, gh, ne, factors, todo, width)
+    _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, width, tl)
+    _factorise_all(kx, kv, m_node, m_vehicle, gh, ne, factors, todo, width, tl)
     # whole-state updates as one loop over m W entries (one loop per state row costs a loop set-up
     # per row, which is most of the time of a block of one lane)
     size = m * nl
@@ -704,27 +731,27 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws):
     # the stage solve again in the lanes whose implicit set grew at the stage (three solves at most)
     for it in range(3):
         if it == 0:  # every lane: k1 (a copy of f0) in place
-            _solve_all(kx, factors, m_node, m_vehicle, gh, k1, sb, n, todo, width)
+            _solve_all(kx, factors, m_node, m_vehicle, gh, k1, sb, n, todo, width, tl)
         else:
-            _solve_lanes(kx, factors, m_node, m_vehicle, gh, f0, k1, n, todo)
+            _solve_lanes(kx, factors, m_node, m_vehicle, gh, f0, k1, n, todo, tl)
         for i in range(size):  # the lanes not in todo get their y1 again: their k1 did not change
             y1f[i] = Yf[i] + h * k1f[i]
-        if _mark_stretched_lanes(y1, y1, 0.0, n, p, active, todo, width) == 0:
+        if _mark_stretched_lanes(y1, y1, 0.0, n, p, active, todo, width, tl) == 0:
             break
-        _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, width)
-        _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, factors, todo)
+        _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, width, tl)
+        _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, factors, todo, tl)
     for l in range(nl):
         todo[l] = True
-    rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, ws, width)
+    rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, ws, width, tl)
     for i in range(size):
         k2f[i] -= 2.0 * k1f[i]
-    _solve_all(kx, factors, m_node, m_vehicle, gh, k2, sb, n, todo, width)
+    _solve_all(kx, factors, m_node, m_vehicle, gh, k2, sb, n, todo, width, tl)
     for i in range(size):
         Yf[i] = Yf[i] + h * (1.5 * k1f[i] + 0.5 * k2f[i])
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def project_lanes(Y, n, p):
+def project_lanes(Y, n, p, tl):
     """After a step, for every lane: unit quaternions and (with the ground on) nothing below z = 0.
 
     Ground contact is a frictionless, perfectly inelastic floor: a node or the vehicle that crossed
@@ -743,10 +770,11 @@ def project_lanes(Y, n, p):
                 if Y[iz, l] < 0.0:
                     Y[iz, l] = 0.0
                     Y[ivz, l] = max(Y[ivz, l], 0.0)
+    project_drum(tl, Y, p, n, nl)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
-def ros2_substeps(Y, wrench, T, h, substeps, p, winds, gusts, lo, n, ws):
+def ros2_substeps(Y, wrench, T, h, substeps, p, winds, gusts, lo, n, ws, tl):
     """Advance every lane by h with ``substeps`` equal ROS2 steps, each followed by ``project_lanes``.
 
     One step per physics step is the fast default; the accurate mode takes several. Why: a stretched
@@ -761,8 +789,8 @@ def ros2_substeps(Y, wrench, T, h, substeps, p, winds, gusts, lo, n, ws):
     for j in range(substeps):
         for l in range(Y.shape[1]):
             t_sub[l] = T[l] + j * hs
-        ros2_lanes(Y, wrench, t_sub, hs, p, winds, gusts, lo, n, ws)
-        project_lanes(Y, n, p)
+        ros2_lanes(Y, wrench, t_sub, hs, p, winds, gusts, lo, n, ws, tl)
+        project_lanes(Y, n, p, tl)
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
@@ -780,7 +808,7 @@ def rates(state, wrench, t, p, wind, gusts, n):
     Y, W, T, winds, gusts1 = _one_lane(state, wrench, t, wind, gusts)
     ws = lane_workspace(n, state.shape[0], 1)
     dy = np.empty_like(Y)
-    rates_lanes(Y, W, T, 0.0, p, winds, gusts1, 0, n, dy, ws, np.int64(1))
+    rates_lanes(Y, W, T, 0.0, p, winds, gusts1, 0, n, dy, ws, np.int64(1), None)
     return dy.reshape(state.shape[0])
 
 
@@ -789,5 +817,5 @@ def step_held(state, wrench, t, h, substeps, p, wind, gusts, n):
     """``ros2_substeps`` for one simulation under a wrench held over h (a block of one lane); returns
     the new state. The env and ``sim`` hold a thrust command instead (``sim.advance``)."""
     Y, W, T, winds, gusts1 = _one_lane(state, wrench, t, wind, gusts)
-    ros2_substeps(Y, W, T, h, substeps, p, winds, gusts1, 0, n, lane_workspace(n, state.shape[0], 1))
+    ros2_substeps(Y, W, T, h, substeps, p, winds, gusts1, 0, n, lane_workspace(n, state.shape[0], 1), None)
     return Y.reshape(state.shape[0])

@@ -14,6 +14,7 @@ so ``n - 1`` elements and ``n - 2`` free interior nodes:
     [10:13]  omega    body angular velocity in S_B, rad/s
     [13:13+3(n-2)]          interior node positions, m
     [13+3(n-2):13+6(n-2)]   interior node velocities, m/s
+    [13+6(n-2):13+6(n-2)+2] with a winch only: paid-out unstretched length L (m), its rate (m/s)
 """
 
 # ---- parameter vector slots -------------------------------------------------------------
@@ -46,7 +47,17 @@ P_ATT_KW2 = 25
 P_ATT_KW3 = 26
 P_ATT_IDEAL = 27  # 1.0: Z_B = v at once (the paper's simplification)
 P_YAW_CMD = 28  # rad, commanded heading
-N_PARAMS = 29
+# the ground winch (``physics.winch``); read only by a winch simulation (its state has the drum rows)
+P_WINCH_ON = 29  # 1.0: the state carries the drum rows (paid-out length, its rate)
+P_WINCH_SPEED_MAX = 30  # m/s, pay-out / reel-in speed limit
+P_WINCH_ACCEL_MAX = 31  # m/s^2, drum acceleration limit of the speed loop
+P_WINCH_GAIN = 32  # 1/s, speed loop gain (drum acceleration per m/s of speed error)
+P_WINCH_TORQUE_MAX = 33  # N m, motor torque limit
+P_DRUM_RADIUS = 34  # m
+P_DRUM_INERTIA = 35  # kg m^2, drum + motor about the drum axis
+P_LENGTH_MIN = 36  # m, shortest paid-out length
+P_LENGTH_MAX = 37  # m, longest paid-out length
+N_PARAMS = 38
 
 # ---- wind vector slots (one sinusoid plus a mean; gusts come as a sampled series) -------
 W_MEAN_X = 0  # m/s
@@ -80,8 +91,19 @@ S_OMEGA = 10
 S_NODES = 13
 
 
-def state_size(n_nodes: int) -> int:
-    """Length of the state vector for a tether of ``n_nodes`` nodes (free flight: any n, no nodes used)."""
+def state_size(n_nodes: int, winch: bool = False) -> int:
+    """Length of the state vector for a tether of ``n_nodes`` nodes (free flight: any n, no nodes used);
+    with a winch, two rows more (``drum_row``)."""
+    return S_NODES + 6 * (n_nodes - 2) + (N_DRUM if winch else 0)
+
+
+N_DRUM = 2  # the drum rows of a winch state: D_LENGTH, D_RATE after the tether's
+D_LENGTH = 0  # m, paid-out unstretched length L
+D_RATE = 1  # m/s, dL/dt (positive: paying out)
+
+
+def drum_row(n_nodes: int) -> int:
+    """Index of the first drum row (L) in a winch state of ``n_nodes`` nodes."""
     return S_NODES + 6 * (n_nodes - 2)
 
 

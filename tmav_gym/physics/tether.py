@@ -51,13 +51,20 @@ TetherConstants = namedtuple("TetherConstants", (
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
-def tether_constants(n_nodes, p):
-    """The ``TetherConstants`` of a tether of ``n_nodes`` nodes and the parameter vector p."""
-    l_u = p[P_TETHER_LENGTH] / (n_nodes - 1)
+def tether_constants_at(n_nodes, p, length):
+    """The ``TetherConstants`` of a tether of ``n_nodes`` nodes and unstretched length ``length`` (m;
+    a winch's paid-out length, ``physics.winch``) with the parameter vector p."""
+    l_u = length / (n_nodes - 1)
     return TetherConstants(l_u, p[P_EA], p[P_DAMPING], p[P_TENSION_ONLY] != 0.0,
                            0.5 * p[P_RHO] * p[P_TETHER_CD] * p[P_TETHER_DIAM] * l_u,
                            0.5 * p[P_LINEAR_DENSITY] * l_u * p[P_GRAVITY],
-                           p[P_LINEAR_DENSITY] * p[P_TETHER_LENGTH] / (n_nodes - 1))
+                           p[P_LINEAR_DENSITY] * length / (n_nodes - 1))
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
+def tether_constants(n_nodes, p):
+    """The ``TetherConstants`` of a tether of ``n_nodes`` nodes and the parameter vector p (its length L)."""
+    return tether_constants_at(n_nodes, p, p[P_TETHER_LENGTH])
 
 
 @njit(cache=True, fastmath=FASTMATH)

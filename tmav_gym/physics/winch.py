@@ -1,0 +1,327 @@
+"""A ground winch: a drum at the anchor pays the tether out and reels it in (the paper's future work).
+
+## Discretisation: uniformly scaled elements
+The node count n stays fixed and the n - 1 elements share the paid-out unstretched length L(t):
+l_u = L / (n - 1), every interior node carries lambda L / (n - 1), the vehicle end half an element's
+weight as before (``tether.tether_constants_at``). So the airborne cable's mass is lambda L at all
+times, and nothing is ever inserted or removed: the tension is continuous in time by construction
+(no jerk from a node appearing at the drum). Why this and not a variable first element with nodes
+inserted at the drum: every simulation of a block keeps the same state rows, so a batch of winch
+envs runs as lanes of one compiled step like today's (``physics.lanes``), at the cost of today's
+step plus a few per-lane loads; inserted nodes would change the row count per lane. The price: the
+new cable appears along the whole line rather than at the drum (below: the drum's energy term).
+
+The element length stays within [length_min, length_max] / (n - 1). The fixed integrator's limit is
+the ratio of step to element length (``sim.MAX_NODES_FIXED``: stable up to 33 nodes on 10 m, i.e.
+l_u >= 0.31 m at 2 ms), so the default length_min is 3 m with 9 nodes (l_u = 0.375 m);
+``tmav_gym.config.WinchParams`` checks it.
+
+## Moving nodes, material velocities (arbitrary Lagrangian-Eulerian)
+Node i stays at the fixed fraction sigma_i = i / (n - 1) of the paid-out cable from the drum, so it
+slides along the material: at material coordinate s_i = (1 - sigma_i) L (unstretched, from the
+vehicle), at the rate s_i_dot = (1 - sigma_i) L_dot. The state holds the node positions and the
+*material* velocities v_i of the cable there. Then, with the first-order upwind difference along the
+cable (the neighbour the material comes from: i - 1 while paying out, i + 1 while reeling in),
+
+    dx_i/dt = v_i + |kappa_i| (x_up - x_i),     m_i dv_i/dt = F_i + m_i |kappa_i| (v_up - v_i),
+    kappa_i = (1 - sigma_i) L_dot / l_u,
+
+F_i the forces of eqs 11-17 as before. A taut cable leaves the drum with the drum's speed along
+it: the anchor node's material velocity is then v_0 = L_dot (x_1 - x_0) / l_u (L_dot (1 + eps_0) along
+the first element), which the first element's damper and drag and node 1's transport see; a slack
+first element has no tension to carry the cable off the drum, and the paid-out cable lies still
+there (v_0 = 0: the slack collects at the drum, as on a real winch paying out under a still
+vehicle). The vehicle end (sigma = 1) moves with its material. A straight cable lifted at L_dot while paid out at L_dot is then an exact
+steady state (x_i_dot = sigma_i L_dot, no strain change), where the scaled elements alone (nodes as
+material points) would go slack at every element at once and snap: a hanging cable paid out at
+0.5 m/s did, 0 to 95 N at the vehicle every few steps.
+
+With L_dot = 0 every term above vanishes and the equations are eqs 8-17 as before.
+
+## Energy
+Over the airborne line (KE = sum 1/2 m_i |v_i|^2, PE = sum m_i g z_i, E_el = sum 1/2 EA l_u eps^2):
+
+    d/dt (KE + PE + E_el) = P_thrust + P_drag - P_damper + P_drum,
+    P_drum = -T_0 L_dot (1 + eps_0) + L_dot (1/2 lambda |v_0|^2 + 1/2 EA eps_0^2),
+
+the drum's work on the cable at its end and the energy the paid-out cable carries in. The upwind
+differences add a numerical diffusion of the order |s_dot| l_u / 2 along the cable, so the discrete
+line balances this to the discretisation error, which falls as the node count grows
+(``tests/physics/test_winch.py`` measures it).
+
+## The drum
+A speed-controlled drum of inertia J and radius r (effective mass M = J / r^2 on the cable): the
+speed command (m/s, positive pays out) is clipped to +-speed_max, and near a length limit to the
+speed it can still stop from (sqrt(2 a_max distance)); the speed loop asks for
+a = clip(gain (v_cmd - L_dot), +-accel_max); the motor pulls the cable toward the drum with
+F_m = clip(T_0 - M a, +-torque_max / r), and the drum accelerates as M L_ddot = T_0 - F_m (T_0: the
+tension at the drum, the winch's load cell). So a tension above the motor's limit pays cable out
+whatever the command. The acceleration is held over each physics step (like the rotor thrusts),
+L and L_dot are integrated with the state; lengths outside [length_min, length_max] are clamped
+after each step (the drum stops there).
+
+State rows: ``params.drum_row``; per-lane quantities of a block: the rows ``TL_*`` of ``tl``
+(``tether_lanes``), None without a winch. The helpers below dispatch on that type at compile time
+(numba ``overload``), so a simulation without a winch compiles to exactly the code it had before.
+"""
+
+import math
+
+import numpy as np
+from numba import njit, types
+from numba.extending import overload
+
+from .params import (
+    FASTMATH,
+    P_DRUM_INERTIA,
+    P_DRUM_RADIUS,
+    P_LENGTH_MAX,
+    P_LENGTH_MIN,
+    P_WINCH_ACCEL_MAX,
+    P_WINCH_GAIN,
+    P_WINCH_SPEED_MAX,
+    P_WINCH_TORQUE_MAX,
+    S_NODES,
+)
+from .tether import element_axial, tether_constants_at
+
+# rows of the per-lane array ``tl`` (N_TL, W) of a winch block
+TL_LU = 0  # m, unstretched element length L / (n - 1)
+TL_KAPPA = 1  # 1/s, L_dot / l_u: the drum end's transport rate (``convect_into``)
+TL_NODE_MASS = 2  # kg, lambda L / (n - 1)
+TL_HALF_WEIGHT = 3  # N, half an element's weight
+TL_DRAG_K = 4  # kg/m, an element's drag constant (eqs 11-13)
+TL_MATRIX_MASS = 5  # kg, the node mass in the step's implicit matrix (the step start's)
+TL_ACCEL = 6  # m/s^2, the drum acceleration held over the physics step
+TL_TENSION = 7  # N, the tension at the drum (T_0, the winch's load cell) at the physics step's start
+N_TL = 8
+
+_OPTS = {"fastmath": FASTMATH, "error_model": "numpy"}
+
+
+def _is_winch(tl):
+    return isinstance(tl, types.Array)
+
+
+def tether_lanes(drum_cmds, width):
+    """The per-lane array (N_TL, width) of a winch block, or None without a winch (``drum_cmds`` None)."""
+    raise NotImplementedError  # compiled only (numba overload)
+
+
+@overload(tether_lanes, jit_options=_OPTS)
+def _tether_lanes(drum_cmds, width):
+    if _is_winch(drum_cmds):
+        return lambda drum_cmds, width: np.zeros((N_TL, width))
+    return lambda drum_cmds, width: None
+
+
+def lane_value(tl, row, default, l):
+    """Lane l's value of row ``row`` of a winch block's ``tl``, or ``default`` without a winch."""
+    raise NotImplementedError
+
+
+@overload(lane_value, jit_options=_OPTS)
+def _lane_value(tl, row, default, l):
+    if _is_winch(tl):
+        return lambda tl, row, default, l: tl[row, l]
+    return lambda tl, row, default, l: default
+
+
+def flat_value(tl, row, default, i, nl):
+    """``lane_value`` for the flat index i = e W + l of a per-element loop (nl = W lanes)."""
+    raise NotImplementedError
+
+
+@overload(flat_value, jit_options=_OPTS)
+def _flat_value(tl, row, default, i, nl):
+    if _is_winch(tl):
+        return lambda tl, row, default, i, nl: tl[row, i % nl]
+    return lambda tl, row, default, i, nl: default
+
+
+def block_mass(tl, mb, vehicle, l):
+    """A translational block's mass in the implicit matrix: the vehicle's, or lane l's node mass."""
+    raise NotImplementedError
+
+
+@overload(block_mass, jit_options=_OPTS)
+def _block_mass(tl, mb, vehicle, l):
+    if _is_winch(tl):
+        return lambda tl, mb, vehicle, l: mb if vehicle else tl[TL_MATRIX_MASS, l]
+    return lambda tl, mb, vehicle, l: mb
+
+
+def drum_material_velocity_into(tl, node_pos, node_vel, nl):
+    """The anchor row of a winch block's node velocities: the material velocity at the drum,
+    v_0 = L_dot (x_1 - x_0) / l_u (x_0 = 0). Without a winch the anchor row stays at rest."""
+    raise NotImplementedError
+
+
+@overload(drum_material_velocity_into, jit_options=_OPTS)
+def _drum_material_velocity_into(tl, node_pos, node_vel, nl):
+    if _is_winch(tl):
+        def impl(tl, node_pos, node_vel, nl):
+            for l in range(nl):
+                x0, x1, x2 = node_pos[0, 1, l], node_pos[1, 1, l], node_pos[2, 1, l]
+                taut = x0 * x0 + x1 * x1 + x2 * x2 > tl[TL_LU, l] * tl[TL_LU, l]
+                kappa = tl[TL_KAPPA, l] if taut else 0.0
+                node_vel[0, 0, l] = kappa * x0
+                node_vel[1, 0, l] = kappa * x1
+                node_vel[2, 0, l] = kappa * x2
+        return impl
+    return lambda tl, node_pos, node_vel, nl: None
+
+
+def convect_into(tl, node_pos, node_vel, DY, n, nl):
+    """The winch block's transport terms of the interior nodes (module docstring), added to DY:
+    |kappa_i| (x_up - x_i) to the position rows, |kappa_i| (v_up - v_i) to the velocity rows."""
+    raise NotImplementedError
+
+
+@overload(convect_into, jit_options=_OPTS)
+def _convect_into(tl, node_pos, node_vel, DY, n, nl):
+    if _is_winch(tl):
+        def impl(tl, node_pos, node_vel, DY, n, nl):
+            nf = n - 2
+            iv = S_NODES + 3 * nf
+            for b in range(nf):
+                i = b + 1  # node index from the drum
+                frac = 1.0 - i / (n - 1)
+                for l in range(nl):
+                    kappa = frac * tl[TL_KAPPA, l]
+                    up = i - 1 if kappa >= 0.0 else i + 1
+                    ak = abs(kappa)
+                    for k in range(3):
+                        DY[S_NODES + 3 * b + k, l] += ak * (node_pos[k, up, l] - node_pos[k, i, l])
+                        DY[iv + 3 * b + k, l] += ak * (node_vel[k, up, l] - node_vel[k, i, l])
+        return impl
+    return lambda tl, node_pos, node_vel, DY, n, nl: None
+
+
+def fill_tether_lanes(tl, Y, p, n, nl):
+    """Per lane of a winch block, the tether's constants at its paid-out length (Y's drum rows)."""
+    raise NotImplementedError
+
+
+@overload(fill_tether_lanes, jit_options=_OPTS)
+def _fill_tether_lanes(tl, Y, p, n, nl):
+    if _is_winch(tl):
+        def impl(tl, Y, p, n, nl):
+            r = S_NODES + 6 * (n - 2)
+            for l in range(nl):
+                length = Y[r, l]
+                tc = tether_constants_at(n, p, length)
+                tl[TL_LU, l] = tc.l_u
+                tl[TL_KAPPA, l] = Y[r + 1, l] / tc.l_u
+                tl[TL_NODE_MASS, l] = tc.node_mass
+                tl[TL_HALF_WEIGHT, l] = tc.half_weight
+                tl[TL_DRAG_K, l] = tc.drag_k
+        return impl
+    return lambda tl, Y, p, n, nl: None
+
+
+def keep_matrix_mass(tl, nl):
+    """The node masses now become the implicit matrix's (at a step's start)."""
+    raise NotImplementedError
+
+
+@overload(keep_matrix_mass, jit_options=_OPTS)
+def _keep_matrix_mass(tl, nl):
+    if _is_winch(tl):
+        def impl(tl, nl):
+            for l in range(nl):
+                tl[TL_MATRIX_MASS, l] = tl[TL_NODE_MASS, l]
+        return impl
+    return lambda tl, nl: None
+
+
+def drum_rates_into(tl, Y, DY, n, nl):
+    """The drum rows of F(Y): dL/dt = L_dot, dL_dot/dt = the held drum acceleration."""
+    raise NotImplementedError
+
+
+@overload(drum_rates_into, jit_options=_OPTS)
+def _drum_rates_into(tl, Y, DY, n, nl):
+    if _is_winch(tl):
+        def impl(tl, Y, DY, n, nl):
+            r = S_NODES + 6 * (n - 2)
+            for l in range(nl):
+                DY[r, l] = Y[r + 1, l]
+                DY[r + 1, l] = tl[TL_ACCEL, l]
+        return impl
+    return lambda tl, Y, DY, n, nl: None
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
+def drum_acceleration(cmd, length, rate, tension, p):
+    """The drum's L_ddot (m/s^2) for a speed command (m/s, + pays out) at paid-out length ``length``,
+    pay-out rate ``rate`` and tension at the drum ``tension`` (N): the module docstring's law."""
+    v_max = p[P_WINCH_SPEED_MAX]
+    a_max = p[P_WINCH_ACCEL_MAX]
+    v = min(max(cmd, -v_max), v_max)
+    v = max(v, -math.sqrt(2.0 * a_max * max(length - p[P_LENGTH_MIN], 0.0)))
+    v = min(v, math.sqrt(2.0 * a_max * max(p[P_LENGTH_MAX] - length, 0.0)))
+    a = min(max(p[P_WINCH_GAIN] * (v - rate), -a_max), a_max)
+    r = p[P_DRUM_RADIUS]
+    mass = p[P_DRUM_INERTIA] / (r * r)
+    f_max = p[P_WINCH_TORQUE_MAX] / r
+    motor = min(max(tension - mass * a, -f_max), f_max)  # the motor's pull toward the drum, N
+    return (tension - motor) / mass
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
+def drum_tension(x0, x1, x2, v0, v1, v2, length, rate, n, p):
+    """T_0 (N, >= 0): the axial force of the drum's element, from the anchor to node 1 at x with
+    material velocity v, at paid-out length ``length`` paid out at ``rate`` (the cable at the drum
+    moves at v_0 = rate x / l_u)."""
+    tc = tether_constants_at(n, p, length)
+    kappa = rate / tc.l_u if x0 * x0 + x1 * x1 + x2 * x2 > tc.l_u * tc.l_u else 0.0
+    _, _, _, _, _, t0 = element_axial(x0, x1, x2, v0 - kappa * x0, v1 - kappa * x1, v2 - kappa * x2, tc.l_u,
+                                      tc.ea, tc.damping, tc.tension_only)
+    return max(t0, 0.0)
+
+
+def drum_step_into(tl, drum_cmds, Y, p, n, lo, nl):
+    """At a physics step's start, per lane of a winch block: the tension at the drum and the drum
+    acceleration the speed command ``drum_cmds[lo + l]`` gives, held over the step."""
+    raise NotImplementedError
+
+
+@overload(drum_step_into, jit_options=_OPTS)
+def _drum_step_into(tl, drum_cmds, Y, p, n, lo, nl):
+    if _is_winch(tl):
+        def impl(tl, drum_cmds, Y, p, n, lo, nl):
+            r = S_NODES + 6 * (n - 2)
+            nf = n - 2
+            ix = S_NODES if nf > 0 else 0  # the drum element's far node: node 1 (the vehicle if n = 2)
+            iv = S_NODES + 3 * nf if nf > 0 else 3
+            for l in range(nl):
+                t0 = drum_tension(Y[ix, l], Y[ix + 1, l], Y[ix + 2, l], Y[iv, l], Y[iv + 1, l], Y[iv + 2, l],
+                                  Y[r, l], Y[r + 1, l], n, p)
+                tl[TL_TENSION, l] = t0
+                tl[TL_ACCEL, l] = drum_acceleration(drum_cmds[lo + l], Y[r, l], Y[r + 1, l], t0, p)
+        return impl
+    return lambda tl, drum_cmds, Y, p, n, lo, nl: None
+
+
+def project_drum(tl, Y, p, n, nl):
+    """After a step: a paid-out length outside [length_min, length_max] is put back on the limit and
+    the drum stops there (its rate toward the limit removed)."""
+    raise NotImplementedError
+
+
+@overload(project_drum, jit_options=_OPTS)
+def _project_drum(tl, Y, p, n, nl):
+    if _is_winch(tl):
+        def impl(tl, Y, p, n, nl):
+            r = S_NODES + 6 * (n - 2)
+            lo, hi = p[P_LENGTH_MIN], p[P_LENGTH_MAX]
+            for l in range(nl):
+                if Y[r, l] < lo:
+                    Y[r, l] = lo
+                    Y[r + 1, l] = max(Y[r + 1, l], 0.0)
+                elif Y[r, l] > hi:
+                    Y[r, l] = hi
+                    Y[r + 1, l] = min(Y[r + 1, l], 0.0)
+        return impl
+    return lambda tl, Y, p, n, nl: None
