@@ -29,8 +29,18 @@ fraction of an episode's steps whose command is at a limit: |thrust| at f_min or
 tilt from vertical at phi_max, each within 1e-6 relative; averaged over the episodes). Episodes
 run batched; results are deterministic for a given seed list. Writes a CSV and a PNG; ``--json``
 prints ``{"results": [{"policy", "config", "task", "wind_set", "wind_amplitude", "rms_mean",
-"rms_ci95", "rms_p90", "failure_rate", "episodes", "thrust_mean", "saturation"}, ...]}`` on stdout
-(``wind_set`` of a task: "random", or "none" for recovery; ``wind_amplitude`` None).
+"rms_ci95", "rms_p90", "failure_rate", "episodes", "thrust_mean", "saturation", "drum",
+"tension_max", "anchor_tension_max", "slack_fraction", "height_error_mean"}, ...]}`` on stdout
+(``wind_set`` of a task: "random", or "none" for recovery; ``wind_amplitude`` None). The last
+five: how the drum ran ("fixed": the fixed-length tether; "length", "tension": a winch law;
+"learned"), the largest tension per episode at the vehicle and at the anchor (N, averaged over the
+episodes; a slack line snapping taut shows here), the share of steps with a slack top element,
+and the mean height error e_z (m; the tether's pull shows as a sag).
+
+Winch tasks (``tmav_gym.WINCH_TASKS``, tethered only): the policies that drive the drum (the
+classical winch policies of ``agents.policy.WINCH_POLICIES``, e.g. ``paper+I+FF+tension``, and
+PPO policies trained with ``winch=True``) play them as they are; every other policy plays the same
+episodes (seeds) with the fixed 10 m tether, except ``winch_reach``, whose targets it cannot reach.
 """
 
 from __future__ import annotations
@@ -45,15 +55,15 @@ from pathlib import Path
 
 import numpy as np
 
-from tmav_gym import TASKS
+from tmav_gym import TASKS, WINCH_TASKS
 from tmav_gym.physics.params import C_F_MAX, C_F_MIN, C_PHI_MAX
 
 try:
-    from agents.policy import USER_ERRORS, PolicyError, load_policy
+    from agents.policy import USER_ERRORS, WINCH_POLICIES, PolicyError, load_policy
     from agents.train_ppo import TEST_SEED, VALIDATION_SEED, positive_int
 except ImportError:  # run as a script: python agents/evaluate.py
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from agents.policy import USER_ERRORS, PolicyError, load_policy
+    from agents.policy import USER_ERRORS, WINCH_POLICIES, PolicyError, load_policy
     from agents.train_ppo import TEST_SEED, VALIDATION_SEED, positive_int
 
 SHIPPED = Path(__file__).resolve().parent / "policies"
@@ -66,7 +76,7 @@ TASK_SEED = TEST_SEED + 1_000_000  # the tasks' episodes
 SEED_BLOCKS = {"test": (TEST_SEED, PAPER_SEED, TASK_SEED),
                "validation": (VALIDATION_SEED + 1_000_000, VALIDATION_SEED + 500_000, VALIDATION_SEED)}
 HOVER = "hover"  # the env's default episode: the paper's cases and the random winds
-TASK_NAMES = (HOVER, *TASKS)
+TASK_NAMES = (HOVER, *TASKS, *WINCH_TASKS)
 SATURATION_RTOL = 1e-6  # a command this close (relative) to a limit counts as saturated
 
 
@@ -78,6 +88,10 @@ class Episodes:
     failed: np.ndarray
     thrust_mean: np.ndarray
     saturation: np.ndarray
+    tension_max: np.ndarray  # N, the largest tension at the vehicle in the episode
+    anchor_tension_max: np.ndarray  # N, the largest at the anchor (the drum's load cell with a winch)
+    slack: np.ndarray  # the fraction of steps with no tension at the vehicle (a slack top element)
+    height_error: np.ndarray  # m, mean e_z = z - z_d (negative: below the target, e.g. the tether's pull)
 
 
 def saturated(thrust: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -111,18 +125,30 @@ def play_episodes(policy, config: str, env_kwargs: dict, seed: int, episodes: in
     thrust_sum = np.zeros(episodes)
     saturated_steps = np.zeros(episodes)
     steps = np.zeros(episodes)
+    tension_max = np.zeros(episodes)
+    anchor_max = np.zeros(episodes)
+    slack_steps = np.zeros(episodes)
+    ez_sum = np.zeros(episodes)
     dones = None
     while np.isnan(rms).any():
         running = np.isnan(rms)
         obs, _, dones, infos = vec.step(policy.act(vec, obs, dones))
-        thrust = vec.last_info["thrust_vector"]  # this step's, read before the finished envs reset
+        info = vec.last_info  # this step's, read before the finished envs reset
+        thrust = info["thrust_vector"]
         thrust_sum += np.where(running, np.linalg.norm(thrust, axis=1), 0.0)
         saturated_steps += running & saturated(thrust, c)
+        tension = info["tether_tension"]
+        tension_max = np.where(running, np.maximum(tension_max, tension), tension_max)
+        anchor_max = np.where(running, np.maximum(anchor_max, info["anchor_tension"]), anchor_max)
+        slack_steps += running & (tension <= 0.0)
+        ez_sum += np.where(running, info["position_error"][:, 2], 0.0)
         steps += running
         for i in np.flatnonzero(dones & running):
             rms[i] = infos[i]["episode_rms_error"]
             failed[i] = not infos[i]["TimeLimit.truncated"]
-    return Episodes(rms, failed, thrust_sum / steps, saturated_steps / steps)
+    slack = slack_steps / steps if kwargs.get("tethered", True) else np.zeros(episodes)
+    return Episodes(rms, failed, thrust_sum / steps, saturated_steps / steps, tension_max, anchor_max, slack,
+                    ez_sum / steps)
 
 
 def run_episodes(policy, config: str, wind, seed: int, episodes: int) -> tuple[np.ndarray, np.ndarray]:
@@ -149,7 +175,8 @@ def planned_runs(policies: list[str] | None = None, configs: list[str] | None = 
     policy runs in the configuration it was trained for; one named in ``policies`` and asked for
     another named in ``configs`` raises ``PolicyError``. ``configs`` None: free and tethered."""
     shipped = [str(r.parent) for r in sorted(SHIPPED.glob("*/record.json"))]
-    loaded = [load_policy(s) for s in (policies if policies is not None else ["paper", "paper+I+FF", *shipped])]
+    defaults = ["paper", "paper+I+FF", *WINCH_POLICIES, *shipped]
+    loaded = [load_policy(s) for s in (policies if policies is not None else defaults)]
     runs = []
     for config in configs if configs is not None else ("free", "tethered"):
         for policy in loaded:
@@ -164,7 +191,36 @@ def planned_runs(policies: list[str] | None = None, configs: list[str] | None = 
 def row(policy, config: str, task: str, wind_set: str, amplitude: float | None, ep: Episodes) -> dict:
     return {"policy": policy.name, "config": config, "task": task, "wind_set": wind_set, "wind_amplitude": amplitude,
             **summarise(ep.rms, ep.failed), "thrust_mean": float(np.mean(ep.thrust_mean)),
-            "saturation": float(np.mean(ep.saturation))}
+            "saturation": float(np.mean(ep.saturation)), "drum": drum_of(policy),
+            "tension_max": float(np.mean(ep.tension_max)), "anchor_tension_max": float(np.mean(ep.anchor_tension_max)),
+            "slack_fraction": float(np.mean(ep.slack)),
+            "height_error_mean": float(np.mean(ep.height_error))}
+
+
+def drives_winch(policy) -> bool:
+    return bool(policy.env_kwargs.get("winch", False))
+
+
+def drum_of(policy) -> str:
+    """How a row's drum was run: "fixed" (no winch: the fixed-length tether), a winch law's name,
+    or "learned" (a PPO policy commanding the drum)."""
+    if not drives_winch(policy):
+        return "fixed"
+    return getattr(policy, "law", "learned")
+
+
+def task_episode(policy, task: str) -> dict | None:
+    """The keywords of ``task``'s episodes for ``policy``: a winch task's as they are for a policy that
+    drives the drum; for any other, the same episodes with the fixed-length tether (None where the
+    fixed tether cannot reach the targets: ``winch_reach``). A policy that drives the drum plays no
+    fixed-length task (None)."""
+    if task in WINCH_TASKS:
+        if drives_winch(policy):
+            return WINCH_TASKS[task]
+        if task == "winch_reach":
+            return None
+        return {k: v for k, v in WINCH_TASKS[task].items() if k != "winch"}
+    return None if drives_winch(policy) else TASKS[task]
 
 
 def evaluate(policies: list[str] | None = None, configs: list[str] | None = None, paper_episodes: int = 16,
@@ -176,27 +232,32 @@ def evaluate(policies: list[str] | None = None, configs: list[str] | None = None
     random_seed, paper_seed, task_seed = SEED_BLOCKS[split]
     results = []
     for policy, config in planned_runs(policies, configs):
-        if HOVER in tasks:
+        if HOVER in tasks and not drives_winch(policy):
             for amp in PAPER_AMPLITUDES:
                 ep = play_episodes(policy, config, {"wind": f"paper-{amp:g}"}, paper_seed, paper_episodes)
                 results.append(row(policy, config, HOVER, "paper", amp, ep))
             ep = play_episodes(policy, config, {"wind": "random"}, random_seed, random_episodes)
             results.append(row(policy, config, HOVER, "random", None, ep))
-        for task in (t for t in TASKS if t in tasks):
-            ep = play_episodes(policy, config, TASKS[task], task_seed, random_episodes)
-            wind_set = "none" if TASKS[task].get("wind") == "none" else "random"
+        for task in (t for t in (*TASKS, *WINCH_TASKS) if t in tasks):
+            kwargs = task_episode(policy, task)
+            if kwargs is None or (task in WINCH_TASKS and config != "tethered"):
+                continue
+            ep = play_episodes(policy, config, kwargs, task_seed, random_episodes)
+            wind_set = "none" if kwargs.get("wind") == "none" else "random"
             results.append(row(policy, config, task, wind_set, None, ep))
     return results
 
 
 def print_table(results: list[dict]) -> None:
-    print(f"{'config':<9}{'task':<15}{'wind':<8}{'amp m/s':>8}  {'policy':<22}{'RMS mean (m)':>14}{'95% CI':>9}"
-          f"{'p90':>9}{'fail':>7}{'thrust N':>10}{'sat':>7}")
+    print(f"{'config':<9}{'task':<21}{'wind':<8}{'amp m/s':>8}  {'policy':<22}{'drum':<8}{'RMS mean (m)':>13}"
+          f"{'95% CI':>9}{'p90':>9}{'fail':>7}{'thrust N':>10}{'sat':>7}{'T max N':>9}{'T0 max':>8}{'slack':>7}{'e_z m':>8}")
     for r in results:
         amp = "-" if r["wind_amplitude"] is None else f"{r['wind_amplitude']:g}"
-        print(f"{r['config']:<9}{r['task']:<15}{r['wind_set']:<8}{amp:>8}  {r['policy']:<22}{r['rms_mean']:>14.4f}"
-              f"{r['rms_ci95']:>9.4f}{r['rms_p90']:>9.4f}{100 * r['failure_rate']:>6.0f}%{r['thrust_mean']:>10.2f}"
-              f"{100 * r['saturation']:>6.1f}%")
+        print(f"{r['config']:<9}{r['task']:<21}{r['wind_set']:<8}{amp:>8}  {r['policy']:<22}{r['drum']:<8}"
+              f"{r['rms_mean']:>13.4f}{r['rms_ci95']:>9.4f}{r['rms_p90']:>9.4f}{100 * r['failure_rate']:>6.0f}%"
+              f"{r['thrust_mean']:>10.2f}{100 * r['saturation']:>6.1f}%{r['tension_max']:>9.1f}"
+              f"{r['anchor_tension_max']:>8.1f}"
+              f"{100 * r['slack_fraction']:>6.1f}%{r['height_error_mean']:>8.3f}")
 
 
 def write_csv(results: list[dict], path: Path) -> None:
@@ -231,10 +292,10 @@ def plot(results: list[dict], path: Path) -> None:
         width = 0.8 / len(names)
         for k, name in enumerate(names):
             vals, errs = [], []
-            for g in groups:
-                r = next(r for r in rows if r["policy"] == name and group(r) == g)
-                vals.append(r["rms_mean"])
-                errs.append(r["rms_ci95"])
+            for g in groups:  # a policy without a row in a group (a winch law off the winch tasks) gets no bar
+                r = next((r for r in rows if r["policy"] == name and group(r) == g), None)
+                vals.append(np.nan if r is None else r["rms_mean"])
+                errs.append(0.0 if r is None else r["rms_ci95"])
             ax.bar(np.arange(len(groups)) + (k - (len(names) - 1) / 2) * width, vals, width, yerr=errs, label=name, capsize=2)
         ax.set_xticks(np.arange(len(groups)), [label(g) for g in groups], fontsize=8)
         ax.set_yscale("log")  # a failing policy sits metres above the rest

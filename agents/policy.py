@@ -135,6 +135,63 @@ class IntegralFeedforwardPolicy:
         return self.ctrl.actions(obs)
 
 
+WINCH_LAWS = ("length", "tension")
+POSITION_LAWS = ("paper", "paper+I+FF")
+# the classical winch policies: a position law and a winch law (``tmav_gym.control.winch``)
+WINCH_POLICIES = tuple(f"{pos}+{law}" for pos in POSITION_LAWS for law in WINCH_LAWS)
+
+
+class WinchLawPolicy:
+    """A position law (the paper's, on the true state as ``paper``; or paper+I+FF from the
+    observation) with a classical winch law on the drum (the length law or the tension law of
+    ``tmav_gym.control.winch``), playing a winch env (``winch=True``) in direct mode: the drum entry
+    is the law's speed over the drum's ``speed_max``."""
+
+    env_kwargs: dict[str, Any] = {"action_mode": "direct", "attitude_obs": "matrix", "winch": True}
+    trained_for = "tethered"
+
+    def __init__(self, position: str, law: str):
+        if position not in POSITION_LAWS or law not in WINCH_LAWS:
+            raise PolicyError(f"a winch policy is one of {', '.join(WINCH_POLICIES)}, got {position}+{law}")
+        self.position, self.law = position, law
+        self.name = f"{position}+{law}"
+
+    def start(self, vec_env) -> None:
+        from tmav_gym.control.winch import TensionController
+        from tmav_gym.envs.baseline import ObservedIntegralFeedforward
+
+        s = vec_env.settings
+        if not s.winch:
+            raise PolicyError(f"policy {self.name!r} drives a winch: the env needs winch=True")
+        names = list(s.obs_names)
+        self.i_err = names.index("position error x (m)")
+        self.i_vel = names.index("velocity x (m/s)")
+        self.i_length = names.index("paid-out length (m)")
+        self.i_tension = names.index("drum load cell (N)")
+        w = s.cfg.winch
+        self.speed_max, self.length_min, self.length_max = w.speed_max, w.length_min, w.length_max
+        self.margin, self.gain = s.kwargs["slack_margin"], s.kwargs["length_gain"]
+        self.iff = ObservedIntegralFeedforward(s, vec_env.num_envs) if self.position == "paper+I+FF" else None
+        self.tension = TensionController(vec_env.num_envs, s.ctrl_dt, w.speed_max) if self.law == "tension" else None
+
+    def act(self, vec_env, obs: np.ndarray, dones: np.ndarray | None = None) -> np.ndarray:
+        from tmav_gym.control.winch import distance_from_obs, length_law_speed
+
+        if dones is not None and dones.any():
+            for ctrl in (self.iff, self.tension):
+                if ctrl is not None:
+                    ctrl.reset(dones)
+        o = np.asarray(obs, dtype=np.float64)
+        thrust = vec_env.baseline_actions()[:, :3] if self.iff is None else self.iff.actions(obs)
+        dist, rate = distance_from_obs(o, vec_env.targets, self.i_err, self.i_vel)
+        if self.tension is not None:
+            speed = self.tension.speed(o[:, self.i_tension], rate)
+        else:
+            speed = np.array([length_law_speed(d, dr, length, self.margin, self.gain, self.length_min, self.length_max)
+                              for d, dr, length in zip(dist, rate, o[:, self.i_length])])
+        return np.concatenate([thrust, np.clip(speed / self.speed_max, -1.0, 1.0)[:, None]], axis=1)
+
+
 class PPOPolicy:
     """A saved PPO policy: SB3 model + VecNormalize statistics + the env keywords it was trained with."""
 
@@ -204,11 +261,15 @@ def check_layout(record: dict, vec_env) -> None:
 
 
 def load_policy(spec: str):
-    """``paper``, ``paper+I+FF``, ``paper+I+FF-tuned`` or a path to a saved PPO policy directory."""
+    """``paper``, ``paper+I+FF``, ``paper+I+FF-tuned``, a winch policy (``WINCH_POLICIES``, e.g.
+    ``paper+I+FF+tension``) or a path to a saved PPO policy directory."""
     if spec == "paper":
         return PaperPolicy()
     if spec in ("paper+I+FF", "paper_iff"):
         return IntegralFeedforwardPolicy()
     if spec == TUNED_IFF:
         return IntegralFeedforwardPolicy(TUNED_IFF, **TUNED_IFF_GAINS)
+    if spec in WINCH_POLICIES:
+        position, law = spec.rsplit("+", 1)
+        return WinchLawPolicy(position, law)
     return PPOPolicy(spec)

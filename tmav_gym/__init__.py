@@ -3,8 +3,9 @@
 Importing the package registers the Gymnasium ids ``TetheredHover-v0`` and ``FreeHover-v0``
 (``tethered=False``), and the tasks of :data:`TASKS`, each free and tethered
 (``TetheredWindRejection-v0`` / ``FreeWindRejection-v0``, ``TetheredTurbulence-v0`` /
-``FreeTurbulence-v0``, ``TetheredRecovery-v0`` / ``FreeRecovery-v0``; see the Tasks section of
-:class:`tmav_gym.envs.TetheredHoverEnv`), so ``gymnasium.make("TetheredHover-v0")`` works after
+``FreeTurbulence-v0``, ``TetheredRecovery-v0`` / ``FreeRecovery-v0``) and the winch tasks of
+:data:`WINCH_TASKS` (``TetheredWinchTakeoff-v0``, ``TetheredWinchReach-v0``,
+``TetheredWinchWindRejection-v0``; see the Tasks section of :class:`tmav_gym.envs.TetheredHoverEnv`), so ``gymnasium.make("TetheredHover-v0")`` works after
 ``import tmav_gym`` and ``gymnasium.make("tmav_gym:TetheredHover-v0")`` works without it
 (Gymnasium imports the module named before the colon). Every id has a ``vector_entry_point``:
 ``gymnasium.make_vec("TetheredHover-v0", num_envs=N, vectorization_mode="vector_entry_point")``
@@ -31,6 +32,19 @@ TASKS: dict[str, dict[str, Any]] = {
 }
 _TASK_ID_NAMES = {"wind_rejection": "WindRejection", "turbulence": "Turbulence", "recovery": "Recovery"}
 
+# Tasks that need the ground winch (``winch=True``; tethered only): the take-off from the anchor with
+# the cable paid out as the vehicle climbs (the shortest length, 3 m, lies on the ground at the
+# start), hover at targets beyond the fixed tether's 10 m reach (up to 21.5 m from the anchor), and
+# the wind-rejection task's episodes (the same seeds give the same ones as TetheredWindRejection-v0)
+# with the drum under control.
+WINCH_TASKS: dict[str, dict[str, Any]] = {
+    "winch_takeoff": {"winch": True, "start": "takeoff", "episode_seconds": 15.0},
+    "winch_reach": {**TASKS["wind_rejection"], "winch": True, "target_range": {"height": (12.0, 20.0), "radius": 8.0}},
+    "winch_wind_rejection": {**TASKS["wind_rejection"], "winch": True},
+}
+_WINCH_TASK_IDS = {"winch_takeoff": "TetheredWinchTakeoff-v0", "winch_reach": "TetheredWinchReach-v0",
+                   "winch_wind_rejection": "TetheredWinchWindRejection-v0"}
+
 
 def task_id(task: str, tethered: bool) -> str:
     """The Gymnasium id of ``task`` (a key of :data:`TASKS`), e.g. ``TetheredWindRejection-v0``."""
@@ -38,7 +52,8 @@ def task_id(task: str, tethered: bool) -> str:
 
 
 TASK_IDS = tuple(task_id(task, tethered) for task in TASKS for tethered in (True, False))
-ENV_IDS = ("TetheredHover-v0", "FreeHover-v0", *TASK_IDS)
+WINCH_TASK_IDS = tuple(_WINCH_TASK_IDS.values())
+ENV_IDS = ("TetheredHover-v0", "FreeHover-v0", *TASK_IDS, *WINCH_TASK_IDS)
 
 
 def _id_kwargs() -> dict[str, dict[str, Any]]:
@@ -46,6 +61,8 @@ def _id_kwargs() -> dict[str, dict[str, Any]]:
     for task, task_kwargs in TASKS.items():
         kwargs[task_id(task, True)] = dict(task_kwargs)
         kwargs[task_id(task, False)] = {**task_kwargs, "tethered": False}
+    for task, task_kwargs in WINCH_TASKS.items():
+        kwargs[_WINCH_TASK_IDS[task]] = dict(task_kwargs)
     return kwargs
 
 

@@ -126,7 +126,7 @@ def tether_readout_into(state, t, p, wind, gusts, n, nodes_out):
         va0, va1, va2 = state[ja], state[ja + 1], state[ja + 2]
     vb0, vb1, vb2 = state[S_VEL], state[S_VEL + 1], state[S_VEL + 2]
     if winch and nf == 0:  # the vehicle's element is the drum's: the cable leaves the drum at its speed
-        kappa = state[iv + 3 * nf + 1] / l_u if state[0] ** 2 + state[1] ** 2 + state[2] ** 2 > l_u * l_u else 0.0
+        kappa = state[iv + 3 * nf + 1] / l_u
         va0, va1, va2 = kappa * nodes_out[1, 0], kappa * nodes_out[1, 1], kappa * nodes_out[1, 2]
     t0, t1, t2, _, _, t_vehicle = element_axial(
         nodes_out[n - 1, 0] - nodes_out[n - 2, 0], nodes_out[n - 1, 1] - nodes_out[n - 2, 1],

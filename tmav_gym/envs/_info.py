@@ -30,14 +30,17 @@ def render_fps(ctrl_dt: float) -> float | int:
     return int(round(fps)) if abs(fps - round(fps)) < 1e-9 * fps else fps
 
 
-def reset_info(tethered: bool, rec: np.ndarray, nodes: np.ndarray, time: Any, target: np.ndarray) -> dict[str, Any]:
+def reset_info(tethered: bool, rec: np.ndarray, nodes: np.ndarray, time: Any, target: np.ndarray,
+               winch: bool = False) -> dict[str, Any]:
     """The keys of every info: the state and its readouts after a reset or a step.
 
     ``tether_nodes`` is (..., n, 3), anchor first; in free flight there is no tether and it is an
-    empty (..., 0, 3) array (a fixed shape, so that steps stack)."""
+    empty (..., 0, 3) array (a fixed shape, so that steps stack). With a winch also
+    ``paid_out_length`` (m), ``paid_out_rate`` (m/s), ``drum_command`` (m/s, the step's drum speed
+    command; 0 at reset) and ``drum_tension`` (N, the winch's load cell: ``anchor_tension``)."""
     if not tethered:
         nodes = np.zeros(nodes.shape[:-2] + (0, 3))
-    return {
+    info = {
         "time": time,
         "position": rec[..., K.R_POS:K.R_POS + 3],
         "velocity": rec[..., K.R_VEL:K.R_VEL + 3],
@@ -57,14 +60,20 @@ def reset_info(tethered: bool, rec: np.ndarray, nodes: np.ndarray, time: Any, ta
         "out_of_bounds": rec[..., K.R_OUT_OF_BOUNDS] != 0.0,
         "nonfinite": rec[..., K.R_NONFINITE] != 0.0,
     }
+    if winch:
+        info["paid_out_length"] = rec[..., K.R_LENGTH]
+        info["paid_out_rate"] = rec[..., K.R_LENGTH_RATE]
+        info["drum_command"] = rec[..., K.R_DRUM_CMD]
+        info["drum_tension"] = rec[..., K.R_ANCHOR]
+    return info
 
 
 def step_info(tethered: bool, rec: np.ndarray, nodes: np.ndarray, time: Any, target: np.ndarray, action: np.ndarray,
-              episode_rms_error: Any, episode_return: Any, episode_length: Any) -> dict[str, Any]:
+              episode_rms_error: Any, episode_return: Any, episode_length: Any, winch: bool = False) -> dict[str, Any]:
     """``reset_info`` plus what a step adds: the clipped action, the reward terms and the episode's
     running figures (over its steps so far; on the step that ends it, the whole episode's, also
     when a wrapper such as ``TimeLimit`` cuts it)."""
-    info = reset_info(tethered, rec, nodes, time, target)
+    info = reset_info(tethered, rec, nodes, time, target, winch)
     info["action"] = action
     info["reward_rms"] = rec[..., K.R_REW_RMS]
     info["reward_action_rate"] = rec[..., K.R_REW_RATE]

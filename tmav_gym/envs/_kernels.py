@@ -14,13 +14,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from .. import sim
 from ._threads import run_blocks
 from ..control.saturated import saturate_thrust_vector
+from ..control.winch import length_law_speed
 from ..physics.params import C_F_MAX, C_F_MIN, C_PHI_MAX
-from ..physics.params import S_OMEGA, S_POS, S_QUAT, S_VEL
+from ..physics.params import P_LENGTH_MAX, P_LENGTH_MIN, P_TETHER_LENGTH, S_NODES, S_OMEGA, S_POS, S_QUAT, S_VEL
 from ..physics.vehicle import rotation_matrix
 from ..physics.wind import wind_velocity
 
@@ -40,7 +42,12 @@ E_ATT_MATRIX = 8  # 1: rotation-matrix columns in obs, 0: quaternion
 E_OBS_WIND = 9  # 1: wind velocity appended to obs
 E_NOISE = 10  # 1: sensor noise on
 E_ERR_SQUARED = 11  # 1: reward_rms = -E^2 (m^2), 0: -E (m)
-N_E = 12
+E_WINCH = 12  # 1: a ground winch, the action's 4th entry commands the drum
+E_DRUM_MODE = 13  # MODE_DIRECT: drum speed = scale a_3; MODE_RESIDUAL: the length law + scale a_3
+E_DRUM_SCALE = 14  # m/s per unit action
+E_SLACK_MARGIN = 15  # m, the length law's paid-out length beyond the vehicle's distance
+E_LENGTH_GAIN = 16  # 1/s, the length law's speed per metre of length error
+N_E = 17
 
 # ---- per-step record (float64) ---------------------------------------------------------------
 R_POS = 0  # 3
@@ -66,7 +73,10 @@ R_NONFINITE = 36
 R_TERMINATED = 37
 R_ARMED = 38  # 1 once the vehicle has been above the floor
 R_ERR2 = 39  # |e|^2 / 3 (for the episode RMS)
-N_REC = 40
+R_LENGTH = 40  # m, paid-out length (the tether's length without a winch)
+R_LENGTH_RATE = 41  # m/s
+R_DRUM_CMD = 42  # m/s, the drum speed command of the step (0 without a winch)
+N_REC = 43
 
 
 @njit(cache=True)
@@ -112,7 +122,7 @@ def direct_action(thrust, c):
 @njit(cache=True)
 def prepare_one(action, state, target, c, e, a_out, cmd_out):
     """Clip the action to [-1, 1] (into a_out) and map it to a thrust-vector command (into cmd_out)."""
-    for k in range(3):
+    for k in range(a_out.shape[0]):
         a_out[k] = min(max(action[k], -1.0), 1.0)
     if e[E_MODE] == MODE_RESIDUAL:
         base = sim.baseline_command(state, target, c)
@@ -123,6 +133,57 @@ def prepare_one(action, state, target, c, e, a_out, cmd_out):
         t = direct_thrust(a_out, c)
         for k in range(3):
             cmd_out[k] = t[k]
+
+
+@njit(cache=True, forceinline=True)
+def length_law(state, n, e, p):
+    """The classical length law of the winch (``control.winch.length_law_speed``, m/s) on state y's
+    true position and paid-out length, with the env's ``slack_margin`` and ``length_gain``."""
+    dist = math.sqrt(state[S_POS] ** 2 + state[S_POS + 1] ** 2 + state[S_POS + 2] ** 2)
+    rate = (state[S_POS] * state[S_VEL] + state[S_POS + 1] * state[S_VEL + 1] + state[S_POS + 2] * state[S_VEL + 2]) \
+        / max(dist, 1e-9)
+    return length_law_speed(dist, rate, state[S_NODES + 6 * (n - 2)], e[E_SLACK_MARGIN], e[E_LENGTH_GAIN],
+                            p[P_LENGTH_MIN], p[P_LENGTH_MAX])
+
+
+@njit(cache=True, forceinline=True)
+def drum_command(a, state, n, e, p):
+    """The drum speed command (m/s) of a clipped winch action a (its entry 3)."""
+    v = e[E_DRUM_SCALE] * a[3]
+    if e[E_DRUM_MODE] == MODE_RESIDUAL:
+        v += length_law(state, n, e, p)
+    return v
+
+
+def store_drum_command(drum, i, a, state, n, e, p):
+    """drum[i] = ``drum_command`` with a winch (``drum`` an (N,) array), nothing without (None)."""
+    raise NotImplementedError  # compiled only (numba overload)
+
+
+@overload(store_drum_command)
+def _store_drum_command(drum, i, a, state, n, e, p):
+    if isinstance(drum, types.Array):
+        def impl(drum, i, a, state, n, e, p):
+            drum[i] = drum_command(a, state, n, e, p)
+        return impl
+    return lambda drum, i, a, state, n, e, p: None
+
+
+def record_drum_command(drum, i, rec):
+    """The step's drum command into env i's record (0 without a winch)."""
+    raise NotImplementedError
+
+
+@overload(record_drum_command)
+def _record_drum_command(drum, i, rec):
+    if isinstance(drum, types.Array):
+        def impl(drum, i, rec):
+            rec[i, R_DRUM_CMD] = drum[i]
+        return impl
+
+    def none(drum, i, rec):
+        rec[i, R_DRUM_CMD] = 0.0
+    return none
 
 
 @njit(cache=True)
@@ -137,7 +198,7 @@ def prepare(action, state, target, c, e):
 def prepare_batch(actions, states, targets, c, e):
     """``prepare`` for N envs (serial: ~0.1 us per env, less than a parallel region's start-up)."""
     n_env = actions.shape[0]
-    a = np.empty((n_env, 3))
+    a = np.empty((n_env, actions.shape[1]))
     cmd = np.empty((n_env, 3))
     for i in range(n_env):
         prepare_one(actions[i], states[i], targets[i], c, e, a[i], cmd[i])
@@ -161,10 +222,17 @@ def _all_finite(x):
 
 
 @njit(cache=True, forceinline=True)
+def e_winch(y, n):
+    """Whether state y carries a winch's drum rows."""
+    return y.shape[0] > S_NODES + 6 * (n - 2)
+
+
+@njit(cache=True, forceinline=True)
 def readout_into(y, t, p, c, wind, gusts, n, target, cmd, rec_out, nodes_out):
     """The record of state y (info: ``position``, ``velocity``, ``quaternion``, ``angular_velocity``,
     ``position_error``, ``rms_error`` (eq 26), ``tether_tension``, ``anchor_tension``,
-    ``tether_force``, ``tether_nodes``, ``wind``, ``thrust_vector``, ``tilt``) into ``rec_out`` and
+    ``tether_force``, ``tether_nodes``, ``wind``, ``thrust_vector``, ``tilt``; with a winch
+    ``paid_out_length``, ``paid_out_rate``, the ground load cell is ``anchor_tension``) into ``rec_out`` and
     ``nodes_out``. Returns what the observation, termination and reward read: (R, tether force on
     the vehicle (N, world), wind at the vehicle (m/s), distance to the target (m))."""
     force = np.empty(3)
@@ -190,6 +258,12 @@ def readout_into(y, t, p, c, wind, gusts, n, target, cmd, rec_out, nodes_out):
     rec_out[R_ERR2] = err2 / 3.0
     rec_out[R_TENSION] = tension
     rec_out[R_ANCHOR] = anchor
+    if e_winch(y, n):
+        rec_out[R_LENGTH] = y[S_NODES + 6 * (n - 2)]
+        rec_out[R_LENGTH_RATE] = y[S_NODES + 6 * (n - 2) + 1]
+    else:
+        rec_out[R_LENGTH] = p[P_TETHER_LENGTH]
+        rec_out[R_LENGTH_RATE] = 0.0
     rec_out[R_TILT] = math.acos(min(max(R[2, 2], -1.0), 1.0))
     return R, force, air, math.sqrt(err2)
 
@@ -198,7 +272,7 @@ def readout_into(y, t, p, c, wind, gusts, n, target, cmd, rec_out, nodes_out):
 def observation_into(y, R, force, air, action, rec, noise, noise_std, obs_high, e, obs_out):
     """The observation (``obs``; its entries are ``observation_names``): position error, velocity,
     attitude, body rates, the load cell (the tether force in the body frame, R^T F), the action just
-    applied, optionally the wind; sensor noise added, non-finite entries zeroed, clipped to the space."""
+    applied, with a winch its length, rate, ground load cell and drum action, optionally the wind; sensor noise added, non-finite entries zeroed, clipped to the space."""
     q = y[S_QUAT:S_QUAT + 4]
     d = obs_out.shape[0]
     buf = np.empty(d)
@@ -225,6 +299,12 @@ def observation_into(y, R, force, air, action, rec, noise, noise_std, obs_high, 
     for k in range(3):
         buf[j] = action[k]
         j += 1
+    if e[E_WINCH] != 0.0:  # the winch: paid-out length and rate, its load cell, its previous action
+        buf[j] = rec[R_LENGTH]
+        buf[j + 1] = rec[R_LENGTH_RATE]
+        buf[j + 2] = rec[R_ANCHOR]
+        buf[j + 3] = action[3]
+        j += 4
     if e[E_OBS_WIND] != 0.0:
         for k in range(3):
             buf[j] = air[k]
@@ -260,7 +340,7 @@ def reward_terms_into(rms, tilt, action, prev_action, terminated, remaining, e, 
     """The reward and its terms (info: ``reward_rms`` -E or -E^2 of eq 26, ``reward_action_rate``,
     ``reward_tilt``, ``reward_termination``: a constant plus a cost per step left)."""
     da = 0.0
-    for k in range(3):
+    for k in range(action.shape[0]):
         dk = action[k] - prev_action[k]
         da += dk * dk
     if not math.isfinite(rms):
@@ -332,30 +412,39 @@ def observe_batch(states, prev_states, times, p, c, winds, gusts, n, targets, ac
     return obs, rec, nodes
 
 
+@njit(cache=True, forceinline=True)
+def action_size(e):
+    """3 (the thrust vector), 4 with a winch (its drum speed command last)."""
+    return 4 if e[E_WINCH] != 0.0 else 3
+
+
 @njit(cache=True)
 def baseline_actions_batch(states, targets, c, e):
-    """The paper's controller as actions: its direct-map inverse (direct mode) or zeros (residual)."""
+    """The paper's controller as actions: its direct-map inverse (direct mode) or zeros (residual). With
+    a winch the drum entry is 0: the drum held (direct mode) or the length law (residual)."""
     n_env = states.shape[0]
-    out = np.zeros((n_env, 3))
+    out = np.zeros((n_env, action_size(e)))
     if e[E_MODE] == MODE_RESIDUAL:
         return out
     for i in range(n_env):
-        out[i] = direct_action(sim.baseline_command(states[i], targets[i], c), c)
+        out[i, :3] = direct_action(sim.baseline_command(states[i], targets[i], c), c)
     return out
 
 
 @njit(cache=True)
 def baseline_action(state, target, c, e):
+    out = np.zeros(action_size(e))
     if e[E_MODE] == MODE_RESIDUAL:
-        return np.zeros(3)
-    return direct_action(sim.baseline_command(state, target, c), c)
+        return out
+    out[:3] = direct_action(sim.baseline_command(state, target, c), c)
+    return out
 
 
 @njit(cache=True)
 def baseline_actions_from_obs(obs, targets, c, e, att_matrix):
     """Approximate baseline from observations (float32, possibly noisy): r = e + r_d, v, v_3."""
     n_env = obs.shape[0]
-    out = np.zeros((n_env, 3))
+    out = np.zeros((n_env, action_size(e)))
     if e[E_MODE] == MODE_RESIDUAL:
         return out
     for i in range(n_env):
@@ -376,27 +465,30 @@ def baseline_actions_from_obs(obs, targets, c, e, att_matrix):
         ang = math.acos(min(max(v3, -1.0), 1.0))
         from_state[S_QUAT] = math.cos(0.5 * ang)
         from_state[S_QUAT + 1] = math.sin(0.5 * ang)
-        out[i] = direct_action(sim.baseline_command(from_state, targets[i], c), c)
+        out[i, :3] = direct_action(sim.baseline_command(from_state, targets[i], c), c)
     return out
 
 
 @njit(cache=True, nogil=True)
 def step_block(lo, hi, actions, states, times, times1, h, n_substeps, p, c, winds, gusts, n, integrator,
                accurate_substeps, targets, e, prev_actions, noise, noise_row, noise_std, obs_high, armed, remaining,
-               new, a, cmd, obs, rec, nodes):
+               drum, new, a, cmd, obs, rec, nodes):
     """One control step of envs lo..hi-1: the action map (``prepare_one``) per env, the physics of all
     of them as one block of lanes (``sim.advance_block``), then per env the readout, observation,
     termination and reward terms (``observe_one``). Arrays as in
-    ``observe_batch``; results into rows of ``new`` (the previous state again where the result is
-    not finite), ``a`` (clipped actions), ``cmd``, ``obs``, ``rec``, ``nodes``."""
+    ``observe_batch``; ``drum``: scratch (N,) for the drum speed commands with a winch, None without;
+    results into rows of ``new`` (the previous state again where the result is not finite), ``a``
+    (clipped actions), ``cmd``, ``obs``, ``rec``, ``nodes``."""
     for i in range(lo, hi):
         prepare_one(actions[i], states[i], targets[i], c, e, a[i], cmd[i])
+        store_drum_command(drum, i, a[i], states[i], n, e, p)
     sim.advance_block(states, cmd, times, lo, hi, h, n_substeps, p, c, winds, gusts, n, integrator, accurate_substeps,
-                      None, new)
+                      drum, new)
     for i in range(lo, hi):
         observe_one(new[i], states[i], times1[i], p, c, winds[i], gusts[i], n, targets[i], a[i], prev_actions[i],
                     cmd[i], noise[i, noise_row[i]], noise_std, obs_high, e, armed[i], remaining[i], obs[i], rec[i],
                     nodes[i])
+        record_drum_command(drum, i, rec)
         if rec[i, R_NONFINITE] != 0.0:
             _copy_row(states, new, i)
 
@@ -410,23 +502,24 @@ def step(action, state, t, t1, h, n_substeps, p, c, wind, gusts, n, integrator, 
     batch, called from here rather than from a compiled wrapper: a first run compiles one entry less):
     (ok, new state, clipped action, command, obs, record, nodes); ok is False (and nothing is computed)
     when the action contains NaN. ``action``, ``state``, ``target``, ``prev_action`` are float64
-    arrays, ``noise`` float32."""
-    a0, a1, a2 = action.tolist()
+    arrays, ``noise`` float32; with a winch (``e[E_WINCH]``) the action has 4 entries."""
     m = state.shape[0]
     new = np.empty((1, m))
-    a = np.empty((1, 3))
+    a = np.empty((1, action.shape[0]))
     cmd = np.empty((1, 3))
     obs = np.empty((1, obs_high.shape[0]), dtype=np.float32)
     rec = np.empty((1, N_REC))
     nodes = np.empty((1, n, 3))
-    if a0 != a0 or a1 != a1 or a2 != a2:
-        return False, new[0], a[0], cmd[0], obs[0], rec[0], nodes[0]
+    for x in action.tolist():
+        if x != x:
+            return False, new[0], a[0], cmd[0], obs[0], rec[0], nodes[0]
+    drum = np.empty(1) if e[E_WINCH] != 0.0 else None
     times = np.array((t, t1))
     flags = np.array((armed,))
     steps_left = np.array((remaining,), dtype=np.int64)
     step_block(0, 1, action[None], state[None], times[:1], times[1:], h, n_substeps, p, c, wind[None], gusts[None], n,
                integrator, accurate_substeps, target[None], e, prev_action[None], noise[None, None], _NOISE_ROW0,
-               noise_std, obs_high, flags, steps_left, new, a, cmd, obs, rec, nodes)
+               noise_std, obs_high, flags, steps_left, drum, new, a, cmd, obs, rec, nodes)
     return True, new[0], a[0], cmd[0], obs[0], rec[0], nodes[0]
 
 
@@ -437,12 +530,13 @@ def step_batch(actions, states, times, times1, h, n_substeps, p, c, winds, gusts
     returns (new states, clipped actions, commands, obs, records, nodes)."""
     n_env = states.shape[0]
     new = np.empty_like(states)
-    a = np.empty((n_env, 3))
+    a = np.empty((n_env, actions.shape[1]))
     cmd = np.empty((n_env, 3))
     obs = np.empty((n_env, obs_high.shape[0]), dtype=np.float32)
     rec = np.empty((n_env, N_REC))
     nodes = np.empty((n_env, n, 3))
+    drum = np.empty(n_env) if e[E_WINCH] != 0.0 else None
     run_blocks(step_block, n_env, n_threads, actions, states, times, times1, h, n_substeps, p, c, winds, gusts, n,
                integrator, accurate_substeps, targets, e, prev_actions, noise, noise_row, noise_std, obs_high, armed,
-               remaining, new, a, cmd, obs, rec, nodes)
+               remaining, drum, new, a, cmd, obs, rec, nodes)
     return new, a, cmd, obs, rec, nodes

@@ -21,15 +21,18 @@ from ._settings import Settings
 def direct_actions(s: Settings, base, last_obs: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(clipped residuals, the direct actions commanding base + scale * residual); advances the base."""
     a_res = np.clip(actions, -1.0, 1.0)
-    cmd = base.thrust(last_obs) + s.e[K.E_RESIDUAL_SCALE] * a_res
-    return a_res, np.array([K.direct_action(t, s.c) for t in cmd])
+    cmd = base.thrust(last_obs) + s.e[K.E_RESIDUAL_SCALE] * a_res[:, :3]
+    direct = np.array([K.direct_action(t, s.c) for t in cmd])
+    if s.winch:  # the drum entry keeps its own (residual) mode in the kernels
+        direct = np.concatenate([direct, a_res[:, 3:]], axis=1)
+    return a_res, direct
 
 
 def as_residual(s: Settings, obs: np.ndarray, rec: np.ndarray, a_res: np.ndarray, prev_res: np.ndarray) -> None:
     """In place: the previous-action entries of ``obs`` and the action-rate reward of ``rec`` (N rows)
     from the residuals, after a kernel step whose action-rate term was zero (given prev = action)."""
     i = s.action_obs_index
-    obs[:, i:i + 3] = a_res
+    obs[:, i:i + 3] = a_res[:, :3]
     rate = -s.e[K.E_W_RATE] * np.sum((a_res - prev_res) ** 2, axis=1)
     rec[:, K.R_REWARD] += rate
     rec[:, K.R_REW_RATE] = rate

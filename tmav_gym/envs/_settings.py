@@ -117,6 +117,13 @@ def _sensor_noise(value: Any) -> dict[str, float]:
     return {key: scale * std for key, std in SENSOR_NOISE_DEFAULTS.items()}
 
 
+def _start_length(value: Any) -> str | float:
+    """``start_length``: "auto" or a length > 0 (m)."""
+    if isinstance(value, str):
+        return Rule("choice", options=("auto",)).read(value)
+    return Rule("number", gt=0.0).read(value)
+
+
 def _termination_penalty(value: Any) -> str | float:
     """``termination_penalty``: "auto" or a number >= 0."""
     if isinstance(value, str):
@@ -157,6 +164,11 @@ class EnvParams(Section):
     tilt_weight: float = number(0.1, ge=0.0)
     error_reward: str = choice("rms", ("rms", "squared"))
     termination_penalty: str | float = custom(_termination_penalty, default="auto")
+    winch: bool = flag(False)  # a ground winch: a 4th action (the drum), 4 more observations
+    drum_residual_scale: float = number(1.0, ge=0.0)  # m/s per unit drum action, residual mode
+    slack_margin: float = number(0.5)  # m, the length law's cable beyond the vehicle's distance
+    length_gain: float = number(2.0, gt=0.0)  # 1/s, the length law's speed per metre of length error
+    start_length: str | float = custom(_start_length, default="auto")  # m, paid out at reset
     wind_spec: Any = dataclasses.field(init=False, default=None)  # from wind and turbulence
 
     def check(self) -> None:
@@ -199,6 +211,8 @@ class Settings:
     wind_spec: Any
     action_mode: str
     residual_base: str  # "paper" | "paper+I+FF" (residual mode)
+    winch: bool  # a ground winch (the action's 4th entry)
+    start_length: str | float  # "auto" (the start's distance + slack_margin) or m
     start: str
     start_position_noise: np.ndarray
     start_velocity_noise: np.ndarray
@@ -220,6 +234,19 @@ class Settings:
         """True when the residual's base is computed outside the kernels (paper+I+FF from the
         observation), which then run in direct mode on ``e_direct``."""
         return self.action_mode == "residual" and self.residual_base != "paper"
+
+    @property
+    def act_dim(self) -> int:
+        """Action entries: the thrust vector's 3, and the drum's with a winch."""
+        return 4 if self.winch else 3
+
+    @property
+    def reach(self) -> float | None:
+        """m, the farthest a tethered vehicle can be from the anchor: the tether's length, or with a
+        winch its longest paid-out length; None in free flight."""
+        if not self.cfg.tethered:
+            return None
+        return self.cfg.winch.length_max if self.winch else self.cfg.tether.length
 
     @property
     def action_obs_index(self) -> int:
@@ -318,6 +345,13 @@ def _settings(cfg: SimConfig, keywords: dict[str, Any]) -> Settings:
         cfg = cfg.replace(attitude=env.attitude)
     if env.integrator is not None:
         cfg = cfg.replace(sim={"integrator": env.integrator})
+    if env.winch:
+        if not cfg.tethered:
+            raise ConfigError("a winch needs the tether (tethered=True)", "winch")
+        cfg = cfg.replace(winch={"enabled": True})
+    elif cfg.winch.enabled:
+        raise ConfigError("the config enables a winch: make the env with winch=True (its action has a drum entry)",
+                          "winch")
 
     h = cfg.sim.sim_dt
     if cfg.tethered and cfg.sim.integrator == "fixed":
@@ -337,17 +371,19 @@ def _settings(cfg: SimConfig, keywords: dict[str, Any]) -> Settings:
     if n_steps < 1 or abs(n_steps * ctrl_dt - ep) > 1e-6 * ep:
         raise ConfigError(f"must be a positive multiple of ctrl_dt = {ctrl_dt} s, got {ep!r}", "episode_seconds")
 
-    reach = cfg.tether.length if cfg.tethered else None  # m, the farthest a tethered target may be
+    # m, the farthest a tethered target may be (with a winch: its longest paid-out length)
+    reach = (cfg.winch.length_max if env.winch else cfg.tether.length) if cfg.tethered else None
+    reach_name = "winch.length_max" if env.winch else "tether.length"
     target = np.array(env.target)
     if reach is not None and float(np.linalg.norm(target)) > reach:
         raise ConfigError(f"is {np.linalg.norm(target):.3f} m from the anchor, beyond the tether's reach "
-                          f"(tether.length = {reach} m), got {env.target!r}", "target")
+                          f"({reach_name} = {reach} m), got {env.target!r}", "target")
     target_range = None
     if env.target_range is not None:
         (lo, hi), radius = env.target_range.height, env.target_range.radius
         if reach is not None and math.hypot(hi, radius) > reach:
             raise ConfigError(f"reaches {math.hypot(hi, radius):.3f} m from the anchor (height {hi}, radius {radius}), "
-                              f"beyond the tether's reach (tether.length = {reach} m)", "target_range")
+                              f"beyond the tether's reach ({reach_name} = {reach} m)", "target_range")
         target_range = (lo, hi, radius)
     # per-env tables drawn at every reset: gust samples and the sensor-noise table
     gust_dt = getattr(env.wind_spec, "dt", None)
@@ -383,6 +419,11 @@ def _settings(cfg: SimConfig, keywords: dict[str, Any]) -> Settings:
     add("angular_velocity", [f"angular velocity {a}_B (rad/s)" for a in "xyz"], OBS_OMEGA_MAX)
     add("tether_force", [f"load cell force {a}_B (N)" for a in "xyz"], OBS_FORCE_MAX)
     add("action", [f"previous action {k}" for k in range(3)], 1.0)
+    if env.winch:
+        add("winch", ["paid-out length (m)"], cfg.winch.length_max)
+        add("winch", ["pay-out rate (m/s)"], OBS_VELOCITY_MAX)
+        add("winch", ["drum load cell (N)"], OBS_FORCE_MAX)
+        add("winch", ["previous drum action"], 1.0)
     if env.observe_wind:
         add("wind", [f"wind velocity {a} (m/s)" for a in "xyz"], OBS_WIND_MAX)
     n_kernel = len(names)
@@ -407,6 +448,16 @@ def _settings(cfg: SimConfig, keywords: dict[str, Any]) -> Settings:
     e[K.E_OBS_WIND] = 1.0 if env.observe_wind else 0.0
     e[K.E_NOISE] = 1.0 if noise_on else 0.0
     e[K.E_ERR_SQUARED] = 1.0 if env.error_reward == "squared" else 0.0
+    e[K.E_WINCH] = 1.0 if env.winch else 0.0
+    e[K.E_DRUM_MODE] = K.MODE_RESIDUAL if env.action_mode == "residual" else K.MODE_DIRECT
+    e[K.E_DRUM_SCALE] = env.drum_residual_scale if env.action_mode == "residual" else cfg.winch.speed_max
+    e[K.E_SLACK_MARGIN] = env.slack_margin
+    e[K.E_LENGTH_GAIN] = env.length_gain
+    if env.winch and env.start_length != "auto":
+        w = cfg.winch
+        if not w.length_min <= env.start_length <= w.length_max:
+            raise ConfigError(f"must be within the winch's [{w.length_min}, {w.length_max}] m, got "
+                              f"{env.start_length!r}", "start_length")
 
     resolved = {**DEFAULTS, **keywords, "config": cfg}
     return Settings(
@@ -426,6 +477,8 @@ def _settings(cfg: SimConfig, keywords: dict[str, Any]) -> Settings:
         wind_spec=env.wind_spec,
         action_mode=env.action_mode,
         residual_base=env.residual_base,
+        winch=env.winch,
+        start_length=env.start_length,
         start=env.start,
         start_position_noise=np.array(env.start_position_noise),
         start_velocity_noise=np.array(env.start_velocity_noise),
@@ -466,12 +519,26 @@ def start_position(s: Settings, target: np.ndarray, u: np.ndarray) -> np.ndarray
     beyond its own weight, and above the ground."""
     pos = target + s.start_position_noise * u
     if s.cfg.tethered:
-        L = s.cfg.tether.length
+        L = s.reach
         chord = float(np.sqrt(pos @ pos))
         if chord > L:
             pos = pos * (L / chord)
     pos[2] = max(pos[2], 0.0)
     return pos
+
+
+def start_length(s: Settings, pos: np.ndarray) -> float | None:
+    """With a winch, the paid-out length at reset: ``start_length``, or "auto": the start's distance
+    from the anchor plus ``slack_margin`` (the length law's goal; a take-off starts at the shortest),
+    within [length_min, length_max]. None without a winch."""
+    if not s.winch:
+        return None
+    w = s.cfg.winch
+    if s.start_length != "auto":
+        return float(s.start_length)
+    if s.start == "takeoff":
+        return w.length_min
+    return float(np.clip(np.linalg.norm(pos) + s.e[K.E_SLACK_MARGIN], w.length_min, w.length_max))
 
 
 def sample_episode(rng: np.random.Generator, s: Settings) -> Episode:
@@ -490,7 +557,7 @@ def sample_episode(rng: np.random.Generator, s: Settings) -> Episode:
         u = rng.uniform(-1.0, 1.0, size=6)
         pos = start_position(s, target, u[:3])
         vel = s.start_velocity_noise * u[3:]
-    state = sim.initial_state(pos, vel, params=s.p, n_nodes=s.n)
+    state = sim.initial_state(pos, vel, params=s.p, n_nodes=s.n, length=start_length(s, pos))
     if s.noise_on:
         noise = rng.standard_normal((s.n_steps + 1, s.obs_dim), dtype=np.float32)
     else:

@@ -52,7 +52,7 @@ class TetheredHoverSB3VecEnv(BatchAccessors, VecEnv):
         self._renderer = None
         high32 = self._s.space_high.astype(np.float32)
         obs_space = spaces.Box(-high32, high32, dtype=np.float32)
-        act_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        act_space = spaces.Box(-1.0, 1.0, shape=(self._s.act_dim,), dtype=np.float32)
         super().__init__(self._batch.num_envs, obs_space, act_space)
         self._actions: np.ndarray | None = None
         self._t0 = time.time()

@@ -266,16 +266,17 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         self._render_size = (width, height)
         self._renderer = None
         self._last_info: dict[str, Any] | None = None  # kept only when rendering
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(s.act_dim,), dtype=np.float32)
         high32 = s.space_high.astype(np.float32)
         self.observation_space = spaces.Box(-high32, high32, dtype=np.float32)
         self._zeros3 = np.zeros(3)
+        self._zeros_action = np.zeros(s.act_dim)
         self._tethered = bool(s.cfg.tethered)
         self._state: np.ndarray | None = None
         self._episode: Episode | None = None
         self._target = s.target.copy()  # the episode's r_d (drawn at reset with target_range)
         self._step = 0
-        self._prev_action = np.zeros(3)
+        self._prev_action = np.zeros(s.act_dim)
         self._armed = False
         self._err2_sum = 0.0
         self._return = 0.0
@@ -334,7 +335,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
 
     def action_to_thrust(self, action) -> np.ndarray:
         """The thrust-vector command (N, world, before saturation) an action gives now."""
-        a = np.asarray(action, dtype=np.float64).reshape(3)
+        a = np.asarray(action, dtype=np.float64).reshape(-1)[:3]
         if self._base is not None and self._last_obs is not None:
             import copy
 
@@ -364,19 +365,20 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         self._target = ep.target
         self._state = ep.state
         self._step = 0
-        self._prev_action = np.zeros(3)
+        self._prev_action = np.zeros(s.act_dim)
         self._armed = ep.armed
         self._err2_sum = 0.0
         self._return = 0.0
         obs, rec, nodes = K.observe(ep.state, ep.state, 0.0, s.p, s.c, ep.wind, ep.gusts, s.n, ep.target,
-                                    self._zeros3, self._zeros3, self._zeros3, ep.noise[0], s.noise_std,
+                                    self._zeros_action, self._zeros_action, self._zeros3, ep.noise[0], s.noise_std,
                                     s.obs_high, s.e, ep.armed, s.n_steps)
         rec[K.R_THRUST:K.R_THRUST + 3] = 0.0
+        rec[K.R_DRUM_CMD] = 0.0
         if self._base is not None:
             self._base.reset()
             self._last_obs = obs
             obs = _residual.with_integral(s, self._base, obs[None])[0]
-        info = reset_info(self._tethered, rec, nodes, 0.0, ep.target)
+        info = reset_info(self._tethered, rec, nodes, 0.0, ep.target, winch=s.winch)
         self._shown(info)
         return obs, info
 
@@ -384,13 +386,14 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         if self._state is None:
             raise gym.error.ResetNeeded("TetheredHover: call reset() before step()")
         a = action
-        if type(a) is not np.ndarray or a.shape != (3,) or a.dtype != np.float64:  # one kernel signature
-            a = np.asarray(action, dtype=np.float64)
-            if a.shape != (3,):
-                if a.size != 3:
-                    raise ValueError(f"TetheredHover: action must have 3 entries, got shape {a.shape}")
-                a = a.reshape(3)
         s = self._s
+        d = s.act_dim
+        if type(a) is not np.ndarray or a.shape != (d,) or a.dtype != np.float64:  # one kernel signature
+            a = np.asarray(action, dtype=np.float64)
+            if a.shape != (d,):
+                if a.size != d:
+                    raise ValueError(f"TetheredHover: action must have {d} entries, got shape {a.shape}")
+                a = a.reshape(d)
         ep = self._episode
         k = self._step
         k1 = k + 1
@@ -429,7 +432,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         terminated = v[K.R_TERMINATED] != 0.0
         truncated = k1 >= s.n_steps
         info = step_info(self._tethered, rec, nodes, k1 * s.ctrl_dt, ep.target, a_clip,
-                         math.sqrt(self._err2_sum / k1), self._return, k1)
+                         math.sqrt(self._err2_sum / k1), self._return, k1, winch=s.winch)
         self._shown(info)
         return obs, reward, terminated, truncated, info
 
@@ -440,10 +443,14 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         prev = self._state
         if np.isnan(np.asarray(a, dtype=np.float64)).any():
             return False, None, None, None, prev, None
-        a_clip, cmd = K.prepare(np.asarray(a, dtype=np.float64), prev, ep.target, s.c, e)
+        a_clip, cmd = K.prepare(np.asarray(a, dtype=np.float64)[:3], prev, ep.target, s.c, e)
+        drum = None
+        if s.winch:
+            a_clip = np.append(a_clip, np.clip(a[3], -1.0, 1.0))
+            drum = np.array([K.drum_command(a_clip, prev, s.n, e, s.p)])
         try:
             new = sim.advance(prev, cmd, k * s.ctrl_dt, s.h, s.n_substeps, s.p, s.c, ep.wind, ep.gusts, s.n,
-                              s.integrator, s.accurate_substeps)
+                              s.integrator, s.accurate_substeps, drum)
         except _PHYSICS_ERRORS:
             new = np.full_like(prev, np.nan)
         args = (prev, (k + 1) * s.ctrl_dt, s.p, s.c, ep.wind, ep.gusts, s.n, ep.target, a_clip, prev_action, cmd,
@@ -455,6 +462,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
             obs, rec, nodes = K.observe(new, *args)
         if rec[K.R_NONFINITE] != 0.0:
             new = prev
+        rec[K.R_DRUM_CMD] = drum[0] if drum is not None else 0.0
         return True, obs, rec, nodes, new, a_clip
 
     # ---- rendering ----------------------------------------------------------------------------

@@ -29,7 +29,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .. import sim
-from ..physics.params import N_WIND
+from ..physics.params import N_WIND, state_size
 from . import _kernels as K
 from . import _residual
 from ._info import RENDER_MODES, check_render_mode, info_row, render_fps, reset_info, step_info
@@ -50,11 +50,11 @@ class HoverBatch:
             raise ValueError(f"TetheredHover: keyword 'num_envs' must be a positive integer, got {num_envs!r}")
         s = self.s = settings
         N = self.num_envs = int(num_envs)
-        m = sim.initial_state(s.target, params=s.p, n_nodes=s.n).shape[0]
+        m = state_size(s.n, s.winch)
         self.states = np.zeros((N, m))
         self.states[:, 6] = 1.0
         self.steps = np.zeros(N, dtype=np.int64)
-        self.prev_actions = np.zeros((N, 3))
+        self.prev_actions = np.zeros((N, s.act_dim))
         self.armed = np.zeros(N, dtype=np.bool_)
         self.err2_sum = np.zeros(N)
         self.ep_return = np.zeros(N)
@@ -116,11 +116,13 @@ class HoverBatch:
         k = idx.shape[0]
         st = self.states[idx]
         zeros = np.zeros((k, 3))
+        no_action = np.zeros((k, s.act_dim))
         obs, rec, nodes = K.observe_batch(st, st.copy(), np.zeros(k), s.p, s.c, self.winds[idx], self.gusts[idx], s.n,
-                                          self.targets[idx], zeros, zeros, zeros, self.noise[idx, :1],
+                                          self.targets[idx], no_action, no_action, zeros, self.noise[idx, :1],
                                           np.zeros(k, dtype=np.int64), s.noise_std, s.obs_high, s.e, self.armed[idx],
                                           np.full(k, s.n_steps, dtype=np.int64))
         rec[:, K.R_THRUST:K.R_THRUST + 3] = 0.0
+        rec[:, K.R_DRUM_CMD] = 0.0
         if self.base is not None:
             mask = np.zeros(self.num_envs, dtype=np.bool_)
             mask[idx] = True
@@ -133,22 +135,24 @@ class HoverBatch:
 
     def check_actions(self, actions) -> np.ndarray:
         a = np.asarray(actions, dtype=np.float64)
-        if a.shape != (self.num_envs, 3):
-            if a.size != self.num_envs * 3:
-                raise ValueError(f"TetheredHover: actions must have shape ({self.num_envs}, 3), got {a.shape}")
-            a = a.reshape(self.num_envs, 3)
+        d = self.s.act_dim
+        if a.shape != (self.num_envs, d):
+            if a.size != self.num_envs * d:
+                raise ValueError(f"TetheredHover: actions must have shape ({self.num_envs}, {d}), got {a.shape}")
+            a = a.reshape(self.num_envs, d)
         if np.isnan(a).any():
             bad = np.flatnonzero(np.isnan(a).any(axis=1))
             raise ValueError(f"TetheredHover: actions contain NaN (envs {bad.tolist()})")
         return a
 
-    def _advance_each(self, prev, cmd, times):
+    def _advance_each(self, prev, cmd, times, drum):
         s = self.s
         out = np.empty_like(prev)
         for i in range(self.num_envs):
             try:
                 out[i] = sim.advance(prev[i], cmd[i], times[i], s.h, s.n_substeps, s.p, s.c, self.winds[i],
-                                     self.gusts[i], s.n, s.integrator, s.accurate_substeps)
+                                     self.gusts[i], s.n, s.integrator, s.accurate_substeps,
+                                     None if drum is None else drum[i:i + 1])
             except _PHYSICS_ERRORS:
                 out[i] = np.nan
         return out
@@ -196,17 +200,24 @@ class HoverBatch:
         and the readout each guarded per env, as the single env's ``_step_guarded`` does."""
         s = self.s
         a_clip, cmd = K.prepare_batch(a, prev, self.targets, s.c, e)
+        drum = None
+        if s.winch:
+            drum = np.array([K.drum_command(a_clip[i], prev[i], s.n, e, s.p) for i in range(self.num_envs)])
         try:
-            new = self.threads.run(sim.advance_batch, prev, cmd, times, s.h, s.n_substeps, s.p, s.c, self.winds,
-                                   self.gusts, s.n, s.integrator, s.accurate_substeps, learn=False)
+            def advance(*args):  # the run's thread count is appended to args; the drum commands go after it
+                return sim.advance_batch(*args, drum)
+
+            new = self.threads.run(advance, prev, cmd, times, s.h, s.n_substeps, s.p, s.c, self.winds, self.gusts, s.n,
+                                   s.integrator, s.accurate_substeps, learn=False)
         except _PHYSICS_ERRORS:
-            new = self._advance_each(prev, cmd, times)
+            new = self._advance_each(prev, cmd, times, drum)
         args = (prev, times1, s.p, s.c, self.winds, self.gusts, s.n, self.targets, a_clip, prev_actions, cmd,
                 self.noise, rows, s.noise_std, s.obs_high, e, self.armed, remaining)
         try:
             obs, rec, nodes = K.observe_batch(new, *args)
         except _PHYSICS_ERRORS:
             obs, rec, nodes = self._observe_each(new, *args)
+        rec[:, K.R_DRUM_CMD] = drum if drum is not None else 0.0
         return new, a_clip, obs, rec, nodes
 
     def _observe_each(self, new, prev, *rest):
@@ -235,13 +246,13 @@ class HoverBatch:
 
 def batch_reset_info(b: HoverBatch, rec: np.ndarray, nodes: np.ndarray) -> dict[str, Any]:
     """The single env's reset info keys as (N, ...) arrays."""
-    return reset_info(bool(b.s.cfg.tethered), rec, nodes, b.steps * b.s.ctrl_dt, b.targets)
+    return reset_info(bool(b.s.cfg.tethered), rec, nodes, b.steps * b.s.ctrl_dt, b.targets, winch=b.s.winch)
 
 
 def batch_step_info(b: HoverBatch, rec: np.ndarray, nodes: np.ndarray) -> dict[str, Any]:
     """The single env's step info keys as (N, ...) arrays, after ``b.step`` (and any resets)."""
     return step_info(bool(b.s.cfg.tethered), rec, nodes, b.steps * b.s.ctrl_dt, b.targets, b.prev_actions.copy(),
-                     b.episode_rms(slice(None)), b.ep_return.copy(), b.steps.copy())
+                     b.episode_rms(slice(None)), b.ep_return.copy(), b.steps.copy(), winch=b.s.winch)
 
 
 class BatchAccessors:
@@ -327,7 +338,7 @@ class TetheredHoverVectorEnv(EpisodeLengthSpec, BatchAccessors, VectorEnv):
         self._render_size = (width, height)
         self._renderer = None
         self._last_info: dict[str, Any] | None = None  # kept only when rendering
-        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(self._s.act_dim,), dtype=np.float32)
         high32 = self._s.space_high.astype(np.float32)
         self.single_observation_space = spaces.Box(-high32, high32, dtype=np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)

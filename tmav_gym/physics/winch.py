@@ -26,12 +26,14 @@ cable (the neighbour the material comes from: i - 1 while paying out, i + 1 whil
     dx_i/dt = v_i + |kappa_i| (x_up - x_i),     m_i dv_i/dt = F_i + m_i |kappa_i| (v_up - v_i),
     kappa_i = (1 - sigma_i) L_dot / l_u,
 
-F_i the forces of eqs 11-17 as before. A taut cable leaves the drum with the drum's speed along
-it: the anchor node's material velocity is then v_0 = L_dot (x_1 - x_0) / l_u (L_dot (1 + eps_0) along
-the first element), which the first element's damper and drag and node 1's transport see; a slack
-first element has no tension to carry the cable off the drum, and the paid-out cable lies still
-there (v_0 = 0: the slack collects at the drum, as on a real winch paying out under a still
-vehicle). The vehicle end (sigma = 1) moves with its material. A straight cable lifted at L_dot while paid out at L_dot is then an exact
+F_i the forces of eqs 11-17 as before. The cable leaves the drum with the drum's speed along it:
+the anchor node's material velocity is v_0 = L_dot (x_1 - x_0) / l_u (L_dot (1 + eps_0) along the
+first element), which the first element's damper and drag and node 1's transport see. (Setting
+v_0 = 0 while the first element is slack was tried: the damper force then jumps by d L_dot each
+time that element crosses taut, and a tension law holding the drum just taut chattered into
+snaps.) Paid out under a still vehicle, the slack collects at the drum as on a real winch. The
+vehicle end (sigma = 1) moves with its material. A node resting on the ground slides along it
+(its transport has no vertical part). A straight cable lifted at L_dot while paid out at L_dot is then an exact
 steady state (x_i_dot = sigma_i L_dot, no strain change), where the scaled elements alone (nodes as
 material points) would go slack at every element at once and snap: a hanging cable paid out at
 0.5 m/s did, 0 to 95 N at the vehicle every few steps.
@@ -161,13 +163,9 @@ def drum_material_velocity_into(tl, node_pos, node_vel, nl):
 def _drum_material_velocity_into(tl, node_pos, node_vel, nl):
     if _is_winch(tl):
         def impl(tl, node_pos, node_vel, nl):
-            for l in range(nl):
-                x0, x1, x2 = node_pos[0, 1, l], node_pos[1, 1, l], node_pos[2, 1, l]
-                taut = x0 * x0 + x1 * x1 + x2 * x2 > tl[TL_LU, l] * tl[TL_LU, l]
-                kappa = tl[TL_KAPPA, l] if taut else 0.0
-                node_vel[0, 0, l] = kappa * x0
-                node_vel[1, 0, l] = kappa * x1
-                node_vel[2, 0, l] = kappa * x2
+            for k in range(3):
+                for l in range(nl):
+                    node_vel[k, 0, l] = tl[TL_KAPPA, l] * node_pos[k, 1, l]
         return impl
     return lambda tl, node_pos, node_vel, nl: None
 
@@ -191,7 +189,12 @@ def _convect_into(tl, node_pos, node_vel, DY, n, nl):
                     kappa = frac * tl[TL_KAPPA, l]
                     up = i - 1 if kappa >= 0.0 else i + 1
                     ak = abs(kappa)
+                    grounded = node_pos[2, i, l] <= 0.0
                     for k in range(3):
+                        # a node resting on the ground slides along it: transporting it up the chord to an
+                        # airborne neighbour would lift it off kinematically and drop it again (a snap)
+                        if k == 2 and grounded:
+                            continue
                         DY[S_NODES + 3 * b + k, l] += ak * (node_pos[k, up, l] - node_pos[k, i, l])
                         DY[iv + 3 * b + k, l] += ak * (node_vel[k, up, l] - node_vel[k, i, l])
         return impl
@@ -275,7 +278,7 @@ def drum_tension(x0, x1, x2, v0, v1, v2, length, rate, n, p):
     material velocity v, at paid-out length ``length`` paid out at ``rate`` (the cable at the drum
     moves at v_0 = rate x / l_u)."""
     tc = tether_constants_at(n, p, length)
-    kappa = rate / tc.l_u if x0 * x0 + x1 * x1 + x2 * x2 > tc.l_u * tc.l_u else 0.0
+    kappa = rate / tc.l_u
     _, _, _, _, _, t0 = element_axial(x0, x1, x2, v0 - kappa * x0, v1 - kappa * x1, v2 - kappa * x2, tc.l_u,
                                       tc.ea, tc.damping, tc.tension_only)
     return max(t0, 0.0)
