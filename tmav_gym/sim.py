@@ -289,7 +289,7 @@ def _advance_lanes(Y, CMD, T, lo, h, n_substeps, p, winds, gusts, n, integrator,
     one ROS2 step, or ``accurate_substeps`` of them with INTEGRATOR_ACCURATE). ``ws``: a
     ``lane_workspace``. Inlined into its two callers (``advance_block``, ``run_baseline``)."""
     w = Y.shape[1]
-    tl = tether_lanes(drum_cmds, w)
+    tl = tether_lanes(drum_cmds, n, w)
     ATT = np.empty((10, w))
     t_step = np.empty(w)
     substeps = accurate_substeps if integrator == INTEGRATOR_ACCURATE else 1

@@ -95,7 +95,7 @@ def test_statics_at_any_length_hold_still(length, top):
         wrench = np.zeros((4, 1))
         dy = np.empty_like(Y)
         rates_lanes(Y, wrench, np.zeros(1), 0.0, p, np.zeros((1, P.N_WIND)), np.zeros((1, 1, 3)), 0, n, dy,
-                    lane_workspace(n, m, 1), np.int64(1), np.zeros((N_TL, 1)))
+                    lane_workspace(n, m, 1), np.int64(1), np.zeros(N_TL * 3 * (n - 1)))
         return dy[:, 0]
 
     dy = winch_rates(y0, p, n)
@@ -124,9 +124,11 @@ def run_winch(cfg, y, n_steps, thrust_of, drum_of, integrator=0, substeps=64, re
 def test_energy_balance_closes_while_paying_out():
     """KE + PE + E_el changes by the work of thrust and drum minus the damper's dissipation (no drag:
     zero drag coefficients), step by step with the trapezoidal rule. The residual is the upwind
-    transport's discretisation error (``physics.winch``): it falls as the node count grows."""
+    transport's discretisation error (``physics.winch``): it falls as the node count grows (measured:
+    2.3 % of the drum's work at 9 nodes, 1.6 % at 17, 0.2 % at 33, with 64 sub-steps per 2 ms so that
+    the integrator's own error is below it)."""
     residuals = {}
-    for n in (9, 17):
+    for n in (9, 33):
         cfg = winch_config(tether={"n_nodes": n, "drag_coefficient": 0.0}, vehicle={"frame_drag_coefficient": 0.0},
                            attitude={"mode": "ideal"}, sim={"integrator": "accurate"})
         p, c = cfg.params_array(), cfg.controller_array()
@@ -148,11 +150,11 @@ def test_energy_balance_closes_while_paying_out():
             sums["work"] += 0.5 * H * ((pt0 - pd0 + pw0) + (pt1 - pd1 + pw1))
             sums["drum"] += 0.5 * H * abs(pw0 + pw1)
 
-        run_winch(cfg, y, 1500, thrust_of, lambda y, t: 0.6, integrator=1, substeps=16, record=record)
+        run_winch(cfg, y, 1500, thrust_of, lambda y, t: 0.6, integrator=1, substeps=64, record=record)
         residuals[n] = abs(sums["dE"] - sums["work"]) / sums["drum"]
         assert sums["drum"] > 1.0  # the drum did work worth checking (J)
     assert residuals[9] < 0.05, residuals
-    assert residuals[17] < residuals[9], residuals
+    assert residuals[33] < residuals[9] / 3.0, residuals
 
 
 def test_tension_is_smooth_while_paying_out_taut():

@@ -77,6 +77,7 @@ from .winch import (
     convect_into,
     drum_material_velocity_into,
     drum_rates_into,
+    marking_length,
     fill_tether_lanes,
     flat_value,
     keep_matrix_mass,
@@ -270,7 +271,7 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width, tl):
         ef = end_force.reshape(6, (ne + 1) * nl)
         for i in range(ne * nl):
             j = i + nl
-            lu = flat_value(tl, TL_LU, l_u, i, nl)
+            lu = flat_value(tl, TL_LU, l_u, i)
             t[0, i], t[1, i], t[2, i], ls[i], lr[i], te[i] = element_axial(
                 x[0, j] - x[0, i], x[1, j] - x[1, i], x[2, j] - x[2, i], v[0, j] - v[0, i], v[1, j] - v[1, i],
                 v[2, j] - v[2, i], lu, ea, d, tension_only)
@@ -279,7 +280,7 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width, tl):
             ef[0, i], ef[1, i], ef[2, i], ef[3, i], ef[4, i], ef[5, i] = element_end_forces(
                 t[0, i], t[1, i], t[2, i], te[i], u[0, i] - 0.5 * (v[0, i] + v[0, j]),
                 u[1, i] - 0.5 * (v[1, i] + v[1, j]), u[2, i] - 0.5 * (v[2, i] + v[2, j]),
-                flat_value(tl, TL_DRAG_K, kd, i, nl), flat_value(tl, TL_HALF_WEIGHT, half_weight, i, nl))
+                flat_value(tl, TL_DRAG_K, kd, i), flat_value(tl, TL_HALF_WEIGHT, half_weight, i))
         # block b (node b + 1; the last is the vehicle, eq 17) is element b's far end and element
         # b + 1's near end (the zero element after the last for the vehicle)
         for b in range(ne):
@@ -292,7 +293,7 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width, tl):
         DYf = DY.reshape(Y.shape[0] * nl)
         for i in range(3 * nf * nl):  # rows S_NODES.. and iv.. as one run each
             DYf[S_NODES * nl + i] = Yf[iv * nl + i]
-            DYf[iv * nl + i] /= flat_value(tl, TL_NODE_MASS, mi, i, nl)
+            DYf[iv * nl + i] /= flat_value(tl, TL_NODE_MASS, mi, i)
         convect_into(tl, node_pos, node_vel, DY, n, nl)
         drum_rates_into(tl, Y, DY, n, nl)
     for l in range(nl):
@@ -308,10 +309,13 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width, tl):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _mark_stretched_lanes(Y, D, h, n, p, active, todo, width, tl):
+def _mark_stretched_lanes(Y, D, h, t_now, h_step, n, p, active, todo, width, tl):
     """For the lanes l with ``todo[l]``: set ``active[e, l]`` for every element stretched (its axial
     law active) at Y or at the explicit prediction Y + h D (positions only; h = 0: at Y alone); then
-    ``todo[l]`` says whether lane l newly set any element. Returns how many lanes did."""
+    ``todo[l]`` says whether lane l newly set any element. Returns how many lanes did. Y is at
+    ``t_now`` after the start of the step of ``h_step`` (0 or h_step; with a winch the unstretched
+    length then and at the prediction is the paid-out length at those times, less one step's change:
+    ``winch.marking_length``)."""
     ne = n - 1
     nf = n - 2
     nl = width
@@ -331,10 +335,10 @@ def _mark_stretched_lanes(Y, D, h, n, p, active, todo, width, tl):
             if not near:
                 x0 = y0 = z0 = px0 = py0 = pz0 = 0.0
             x1, y1, z1 = Y[ib, l], Y[ib + 1, l], Y[ib + 2, l]
-            lu2 = lane_value(tl, TL_LU, l_u, l) ** 2
-            stretched = (x1 - x0) ** 2 + (y1 - y0) ** 2 + (z1 - z0) ** 2 > lu2
+            stretched = (x1 - x0) ** 2 + (y1 - y0) ** 2 + (z1 - z0) ** 2 > marking_length(tl, l_u, l, t_now, h_step) ** 2
             px1, py1, pz1 = x1 + h * D[ib, l], y1 + h * D[ib + 1, l], z1 + h * D[ib + 2, l]
-            stretched_ahead = (px1 - px0) ** 2 + (py1 - py0) ** 2 + (pz1 - pz0) ** 2 > lu2
+            stretched_ahead = ((px1 - px0) ** 2 + (py1 - py0) ** 2 + (pz1 - pz0) ** 2
+                               > marking_length(tl, l_u, l, t_now + h, h_step) ** 2)
             was = active[e, l]
             newly = (stretched | stretched_ahead | (not tension_only)) & (not was)
             active[e, l] = was | newly
@@ -717,7 +721,7 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, tl):
     for l in range(nl):
         todo[l] = True
     keep_matrix_mass(tl, nl)
-    _mark_stretched_lanes(Y, f0, h, n, p, active, todo, width, tl)
+    _mark_stretched_lanes(Y, f0, h, 0.0, h, n, p, active, todo, width, tl)
     for l in range(nl):
         todo[l] = True
     _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, width, tl)
@@ -736,7 +740,7 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, tl):
             _solve_lanes(kx, factors, m_node, m_vehicle, gh, f0, k1, n, todo, tl)
         for i in range(size):  # the lanes not in todo get their y1 again: their k1 did not change
             y1f[i] = Yf[i] + h * k1f[i]
-        if _mark_stretched_lanes(y1, y1, 0.0, n, p, active, todo, width, tl) == 0:
+        if _mark_stretched_lanes(y1, y1, 0.0, h, h, n, p, active, todo, width, tl) == 0:
             break
         _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, width, tl)
         _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, factors, todo, tl)

@@ -87,7 +87,7 @@ from .params import (
 )
 from .tether import element_axial, tether_constants_at
 
-# rows of the per-lane array ``tl`` (N_TL, W) of a winch block
+# rows of the per-lane array ``tl`` of a winch block (``tether_lanes``)
 TL_LU = 0  # m, unstretched element length L / (n - 1)
 TL_KAPPA = 1  # 1/s, L_dot / l_u: the drum end's transport rate (``convect_into``)
 TL_NODE_MASS = 2  # kg, lambda L / (n - 1)
@@ -96,7 +96,8 @@ TL_DRAG_K = 4  # kg/m, an element's drag constant (eqs 11-13)
 TL_MATRIX_MASS = 5  # kg, the node mass in the step's implicit matrix (the step start's)
 TL_ACCEL = 6  # m/s^2, the drum acceleration held over the physics step
 TL_TENSION = 7  # N, the tension at the drum (T_0, the winch's load cell) at the physics step's start
-N_TL = 8
+TL_LU_RATE = 8  # m/s, dl_u/dt = L_dot / (n - 1)
+N_TL = 9
 
 _OPTS = {"fastmath": FASTMATH, "error_model": "numpy"}
 
@@ -105,16 +106,28 @@ def _is_winch(tl):
     return isinstance(tl, types.Array)
 
 
-def tether_lanes(drum_cmds, width):
-    """The per-lane array (N_TL, width) of a winch block, or None without a winch (``drum_cmds`` None)."""
+@njit(cache=True, error_model="numpy", forceinline=True)
+def _at(tl, row, i):
+    """Index of row ``row``, entry i of the flat per-lane array ``tl`` (``tether_lanes``). Unsigned: no
+    negative-index wrap-around for LLVM to see through (it would not vectorise the lane loops)."""
+    return np.uint64(row * (tl.size // N_TL) + i)
+
+
+def tether_lanes(drum_cmds, n, width):
+    """The per-lane array of a winch block of ``width`` lanes and ``n`` nodes, or None without a winch
+    (``drum_cmds`` None): N_TL rows of 3 (n - 1) W entries, flat (``_at``). Row r holds lane l's value at
+    every index e W + l (e < 3 (n - 1)): the
+    per-element and per-row loops of ``physics.lanes`` run over such flat indices, and read it there
+    without an integer division (which stopped LLVM vectorising them: the winch batch ran at half
+    the fixed tether's speed)."""
     raise NotImplementedError  # compiled only (numba overload)
 
 
 @overload(tether_lanes, jit_options=_OPTS)
-def _tether_lanes(drum_cmds, width):
+def _tether_lanes(drum_cmds, n, width):
     if _is_winch(drum_cmds):
-        return lambda drum_cmds, width: np.zeros((N_TL, width))
-    return lambda drum_cmds, width: None
+        return lambda drum_cmds, n, width: np.zeros(N_TL * 3 * max(n - 1, 1) * width)
+    return lambda drum_cmds, n, width: None
 
 
 def lane_value(tl, row, default, l):
@@ -125,20 +138,20 @@ def lane_value(tl, row, default, l):
 @overload(lane_value, jit_options=_OPTS)
 def _lane_value(tl, row, default, l):
     if _is_winch(tl):
-        return lambda tl, row, default, l: tl[row, l]
+        return lambda tl, row, default, l: tl[_at(tl, row, l)]
     return lambda tl, row, default, l: default
 
 
-def flat_value(tl, row, default, i, nl):
-    """``lane_value`` for the flat index i = e W + l of a per-element loop (nl = W lanes)."""
+def flat_value(tl, row, default, i):
+    """``lane_value`` at the flat index i = e W + l of a per-element or per-row loop."""
     raise NotImplementedError
 
 
 @overload(flat_value, jit_options=_OPTS)
-def _flat_value(tl, row, default, i, nl):
+def _flat_value(tl, row, default, i):
     if _is_winch(tl):
-        return lambda tl, row, default, i, nl: tl[row, i % nl]
-    return lambda tl, row, default, i, nl: default
+        return lambda tl, row, default, i: tl[_at(tl, row, i)]
+    return lambda tl, row, default, i: default
 
 
 def block_mass(tl, mb, vehicle, l):
@@ -149,7 +162,7 @@ def block_mass(tl, mb, vehicle, l):
 @overload(block_mass, jit_options=_OPTS)
 def _block_mass(tl, mb, vehicle, l):
     if _is_winch(tl):
-        return lambda tl, mb, vehicle, l: mb if vehicle else tl[TL_MATRIX_MASS, l]
+        return lambda tl, mb, vehicle, l: mb if vehicle else tl[_at(tl, TL_MATRIX_MASS, l)]
     return lambda tl, mb, vehicle, l: mb
 
 
@@ -165,7 +178,7 @@ def _drum_material_velocity_into(tl, node_pos, node_vel, nl):
         def impl(tl, node_pos, node_vel, nl):
             for k in range(3):
                 for l in range(nl):
-                    node_vel[k, 0, l] = tl[TL_KAPPA, l] * node_pos[k, 1, l]
+                    node_vel[k, 0, l] = tl[_at(tl, TL_KAPPA, l)] * node_pos[k, 1, l]
         return impl
     return lambda tl, node_pos, node_vel, nl: None
 
@@ -182,21 +195,31 @@ def _convect_into(tl, node_pos, node_vel, DY, n, nl):
         def impl(tl, node_pos, node_vel, DY, n, nl):
             nf = n - 2
             iv = S_NODES + 3 * nf
+            # flat views and unsigned indices: no view per row (each costs reference counting) and no
+            # negative-index wrap-around, so the lane loops vectorise
+            X = node_pos.reshape(node_pos.size)
+            V = node_vel.reshape(node_vel.size)
+            D = DY.reshape(DY.size)
             for b in range(nf):
                 i = b + 1  # node index from the drum
                 frac = 1.0 - i / (n - 1)
-                for l in range(nl):
-                    kappa = frac * tl[TL_KAPPA, l]
-                    up = i - 1 if kappa >= 0.0 else i + 1
-                    ak = abs(kappa)
-                    grounded = node_pos[2, i, l] <= 0.0
-                    for k in range(3):
-                        # a node resting on the ground slides along it: transporting it up the chord to an
-                        # airborne neighbour would lift it off kinematically and drop it again (a snap)
-                        if k == 2 and grounded:
-                            continue
-                        DY[S_NODES + 3 * b + k, l] += ak * (node_pos[k, up, l] - node_pos[k, i, l])
-                        DY[iv + 3 * b + k, l] += ak * (node_vel[k, up, l] - node_vel[k, i, l])
+                for k in range(3):
+                    row = (k * n + i) * nl
+                    jx = (S_NODES + 3 * b + k) * nl
+                    jv = (iv + 3 * b + k) * nl
+                    z = (2 * n + i) * nl
+                    vertical = k == 2
+                    for l in range(nl):
+                        kl = frac * tl[_at(tl, TL_KAPPA, l)]
+                        fwd = kl >= 0.0  # paying out: the material comes from node i - 1
+                        ak = abs(kl)
+                        # a node resting on the ground slides along it: transporting it up the chord to
+                        # an airborne neighbour would lift it off kinematically and drop it again (a snap)
+                        ak = 0.0 if (vertical and X[np.uint64(z + l)] <= 0.0) else ak
+                        up = np.uint64(row - nl + l) if fwd else np.uint64(row + nl + l)
+                        here = np.uint64(row + l)
+                        D[np.uint64(jx + l)] += ak * (X[up] - X[here])
+                        D[np.uint64(jv + l)] += ak * (V[up] - V[here])
         return impl
     return lambda tl, node_pos, node_vel, DY, n, nl: None
 
@@ -214,13 +237,42 @@ def _fill_tether_lanes(tl, Y, p, n, nl):
             for l in range(nl):
                 length = Y[r, l]
                 tc = tether_constants_at(n, p, length)
-                tl[TL_LU, l] = tc.l_u
-                tl[TL_KAPPA, l] = Y[r + 1, l] / tc.l_u
-                tl[TL_NODE_MASS, l] = tc.node_mass
-                tl[TL_HALF_WEIGHT, l] = tc.half_weight
-                tl[TL_DRAG_K, l] = tc.drag_k
+                tl[_at(tl, TL_LU, l)] = tc.l_u
+                tl[_at(tl, TL_KAPPA, l)] = Y[r + 1, l] / tc.l_u
+                tl[_at(tl, TL_NODE_MASS, l)] = tc.node_mass
+                tl[_at(tl, TL_HALF_WEIGHT, l)] = tc.half_weight
+                tl[_at(tl, TL_DRAG_K, l)] = tc.drag_k
+                tl[_at(tl, TL_LU_RATE, l)] = Y[r + 1, l] / (n - 1)
+            # the rows the flat loops read, over their index ranges: elements (n - 1) W, node rows 3 (n - 2) W
+            for i in range(nl, (n - 1) * nl):
+                tl[_at(tl, TL_LU, i)] = tl[_at(tl, TL_LU, i - nl)]
+                tl[_at(tl, TL_HALF_WEIGHT, i)] = tl[_at(tl, TL_HALF_WEIGHT, i - nl)]
+                tl[_at(tl, TL_DRAG_K, i)] = tl[_at(tl, TL_DRAG_K, i - nl)]
+            for i in range(nl, 3 * (n - 2) * nl):
+                tl[_at(tl, TL_NODE_MASS, i)] = tl[_at(tl, TL_NODE_MASS, i - nl)]
         return impl
     return lambda tl, Y, p, n, nl: None
+
+
+def marking_length(tl, l_u, l, dt, h):
+    """The length beyond which an element counts as stretched for the implicit set of a step of h
+    (``lanes._mark_stretched_lanes``), dt after the state lane l's ``tl`` was filled at: the
+    unstretched element length then, less what it changes by in one step. With the length moving, an
+    element at the threshold flips between slack and taut from one evaluation to the next, and each
+    flip inside a step costs a stage solve again (a line paid out under a still vehicle: half the
+    fixed tether's speed); an element within a step's change of taut is taken implicitly at once.
+    ``l_u`` without a winch (or with a still drum: the fixed tether's set)."""
+    raise NotImplementedError
+
+
+@overload(marking_length, jit_options=_OPTS)
+def _marking_length(tl, l_u, l, dt, h):
+    if _is_winch(tl):
+        def impl(tl, l_u, l, dt, h):
+            rate = tl[_at(tl, TL_LU_RATE, l)]
+            return tl[_at(tl, TL_LU, l)] + dt * rate - h * abs(rate)
+        return impl
+    return lambda tl, l_u, l, dt, h: l_u
 
 
 def keep_matrix_mass(tl, nl):
@@ -233,7 +285,7 @@ def _keep_matrix_mass(tl, nl):
     if _is_winch(tl):
         def impl(tl, nl):
             for l in range(nl):
-                tl[TL_MATRIX_MASS, l] = tl[TL_NODE_MASS, l]
+                tl[_at(tl, TL_MATRIX_MASS, l)] = tl[_at(tl, TL_NODE_MASS, l)]
         return impl
     return lambda tl, nl: None
 
@@ -250,7 +302,7 @@ def _drum_rates_into(tl, Y, DY, n, nl):
             r = S_NODES + 6 * (n - 2)
             for l in range(nl):
                 DY[r, l] = Y[r + 1, l]
-                DY[r + 1, l] = tl[TL_ACCEL, l]
+                DY[r + 1, l] = tl[_at(tl, TL_ACCEL, l)]
         return impl
     return lambda tl, Y, DY, n, nl: None
 
@@ -262,8 +314,14 @@ def drum_acceleration(cmd, length, rate, tension, p):
     v_max = p[P_WINCH_SPEED_MAX]
     a_max = p[P_WINCH_ACCEL_MAX]
     v = min(max(cmd, -v_max), v_max)
-    v = max(v, -math.sqrt(2.0 * a_max * max(length - p[P_LENGTH_MIN], 0.0)))
-    v = min(v, math.sqrt(2.0 * a_max * max(p[P_LENGTH_MAX] - length, 0.0)))
+    # near a limit, no faster than the drum can still stop from (compared squared: the square root
+    # only when it binds, a lane's serial chain is the step's cost)
+    room_in = 2.0 * a_max * max(length - p[P_LENGTH_MIN], 0.0)
+    if v < 0.0 and v * v > room_in:
+        v = -math.sqrt(room_in)
+    room_out = 2.0 * a_max * max(p[P_LENGTH_MAX] - length, 0.0)
+    if v > 0.0 and v * v > room_out:
+        v = math.sqrt(room_out)
     a = min(max(p[P_WINCH_GAIN] * (v - rate), -a_max), a_max)
     r = p[P_DRUM_RADIUS]
     mass = p[P_DRUM_INERTIA] / (r * r)
@@ -301,8 +359,8 @@ def _drum_step_into(tl, drum_cmds, Y, p, n, lo, nl):
             for l in range(nl):
                 t0 = drum_tension(Y[ix, l], Y[ix + 1, l], Y[ix + 2, l], Y[iv, l], Y[iv + 1, l], Y[iv + 2, l],
                                   Y[r, l], Y[r + 1, l], n, p)
-                tl[TL_TENSION, l] = t0
-                tl[TL_ACCEL, l] = drum_acceleration(drum_cmds[lo + l], Y[r, l], Y[r + 1, l], t0, p)
+                tl[_at(tl, TL_TENSION, l)] = t0
+                tl[_at(tl, TL_ACCEL, l)] = drum_acceleration(drum_cmds[lo + l], Y[r, l], Y[r + 1, l], t0, p)
         return impl
     return lambda tl, drum_cmds, Y, p, n, lo, nl: None
 
