@@ -22,7 +22,9 @@ lavapipe Vulkan driver).
 
 Per-element tether tensions (tether colouring) are the axial law of eqs 8-10 on the true state
 (nodes and their velocities); at the terminal step the env has already reset its state, so they
-come from the recorded nodes with the elongation rate from the previous frame.
+come from the recorded nodes with the elongation rate from the previous frame. A winch policy
+(``paper+I+FF+tension``, ...) plays a winch env: the elements' rest length is then the paid-out
+length, and the recording adds the drum and the winch plots (``tmav_gym.replay``).
 """
 
 from __future__ import annotations
@@ -76,6 +78,11 @@ _FRAME_KEYS = (
     "position_error",
     "rms_error",
     "tilt",
+    # a winch policy's env (winch=True) only: the drum at the anchor and the winch plots
+    "paid_out_length",
+    "paid_out_rate",
+    "drum_command",
+    "drum_tension",
 )
 
 
@@ -121,21 +128,39 @@ def _parse_wind(wind: Any) -> Any:
     return wind
 
 
-def _element_tension(state: np.ndarray, p: np.ndarray, n: int) -> np.ndarray:
-    """Axial force of every element (N, >= 0) on a true state, as the simulator computes it."""
+def _with_length(p: np.ndarray, length: float | None) -> np.ndarray:
+    """``p`` with the tether's unstretched length set to a winch's paid-out ``length`` (m); as is for None."""
+    if length is None:
+        return p
+    from tmav_gym.physics.params import P_TETHER_LENGTH
+
+    p = p.copy()
+    p[P_TETHER_LENGTH] = float(length)
+    return p
+
+
+def _element_tension(state: np.ndarray, p: np.ndarray, n: int, winch: bool = False) -> np.ndarray:
+    """Axial force of every element (N, >= 0) on a true state, as the simulator computes it (with a
+    winch, against the paid-out length of the state's drum rows)."""
+    from tmav_gym.physics.params import D_LENGTH, drum_row
     from tmav_gym.physics.tether import tether_arrays
     from tmav_gym.physics.tether import element_geometry, tether_tension
 
-    nodes, vel = tether_arrays(np.ascontiguousarray(state, dtype=np.float64), n)
+    state = np.ascontiguousarray(state, dtype=np.float64)
+    nodes, vel = tether_arrays(state, n)
     _, length, rate = element_geometry(nodes, vel)
-    return np.maximum(tether_tension(length, rate, p), 0.0)
+    paid_out = float(state[drum_row(n) + D_LENGTH]) if winch else None
+    return np.maximum(tether_tension(length, rate, _with_length(p, paid_out)), 0.0)
 
 
-def _element_tension_from_nodes(nodes: np.ndarray, prev_nodes: np.ndarray | None, dt: float, p: np.ndarray) -> np.ndarray:
+def _element_tension_from_nodes(nodes: np.ndarray, prev_nodes: np.ndarray | None, dt: float, p: np.ndarray,
+                                paid_out: float | None = None) -> np.ndarray:
     """The same law from node positions only: the elongation rate by a backward difference of the
-    element lengths (closer to the true rate than differenced node velocities)."""
+    element lengths (closer to the true rate than differenced node velocities); ``paid_out`` (m):
+    a winch's paid-out length, the elements' rest length."""
     from tmav_gym.physics.tether import tether_tension
 
+    p = _with_length(p, paid_out)
     length = np.linalg.norm(np.diff(nodes, axis=0), axis=1)
     rate = np.zeros_like(length)
     if prev_nodes is not None and dt > 0:
@@ -185,7 +210,8 @@ def play(spec: str, *, config: str = "tethered", wind: Any = "paper-9", seed: in
                 out.pop(k, None)
         return out
 
-    buf.append(frame(_element_tension(vec.states[0], s.p, s.n) if tethered else None))
+    winch = bool(s.winch)
+    buf.append(frame(_element_tension(vec.states[0], s.p, s.n, winch) if tethered else None))
     prev_nodes = np.array(vec.last_info["tether_nodes"][0]) if tethered else None
     dones = None
     steps = 0
@@ -198,9 +224,10 @@ def play(spec: str, *, config: str = "tethered", wind: Any = "paper-9", seed: in
         if tethered:
             nodes = vec.last_info["tether_nodes"][0]
             if done:  # vec.states already holds the next episode's start
-                element = _element_tension_from_nodes(nodes, prev_nodes, s.ctrl_dt, s.p)
+                paid_out = float(vec.last_info["paid_out_length"][0]) if winch else None
+                element = _element_tension_from_nodes(nodes, prev_nodes, s.ctrl_dt, s.p, paid_out)
             else:
-                element = _element_tension(vec.states[0], s.p, s.n)
+                element = _element_tension(vec.states[0], s.p, s.n, winch)
             prev_nodes = np.array(nodes)
         # the env clips the action to [-1, 1] (the single env's info["action"])
         buf.append(frame(element), action=np.clip(np.asarray(actions[0], dtype=float), -1.0, 1.0),

@@ -35,6 +35,8 @@ PLOT_ENTITIES = tuple(
     f"plots/{k}"
     for k in ("position_error", "rms_error", "tension", "thrust", "tilt", "wind_speed", "action", "reward")
 )
+WINCH_ENTITIES = ("world/drum", "plots/paid_out_length", "plots/drum_speed", "plots/load_cells")
+WINCH_STEPS = 30  # 0.6 s: paying out at 1 m/s for half of it, reeling in for the rest
 TEMPORAL_ENTITIES = (
     "world/vehicle",
     "world/thrust",
@@ -94,6 +96,37 @@ def recorded(tmp_path_factory):
     out = record_episodes(episodes, path)
     elapsed = time.perf_counter() - t0
     return episodes, out, elapsed
+
+
+@pytest.fixture(scope="module")
+def winch_recorded(tmp_path_factory):
+    """One episode of a winch env (the paper's thrust, the drum paying out then reeling in),
+    collected from its infos with EpisodeBuffer and recorded; the infos' winch readouts beside it."""
+    import gymnasium as gym
+
+    import tmav_gym  # noqa: F401  (registers the envs)
+
+    env = gym.make("TetheredHover-v0", winch=True, episode_seconds=1.0)
+    _, info = env.reset(seed=0)
+    buf = EpisodeBuffer()
+    keys = (*replay.WINCH_KEYS, "tether_tension", "anchor_tension")
+    readouts = {k: [] for k in keys}
+
+    def keep(info):
+        for k in keys:
+            readouts[k].append(float(info[k]))
+
+    buf.append(info)
+    keep(info)
+    for k in range(WINCH_STEPS):
+        action = env.unwrapped.baseline_action()
+        action[3] = 0.5 if k < WINCH_STEPS // 2 else -0.5  # half the drum's 2 m/s: out, then in
+        _, reward, *_, info = env.step(action)
+        buf.append(info, reward=reward)
+        keep(info)
+    env.close()
+    path = record_episodes({"winch": buf.episode()}, tmp_path_factory.mktemp("winch") / "winch.rrd")
+    return {k: np.array(v) for k, v in readouts.items()}, path
 
 
 def test_import_does_not_import_rerun():
@@ -200,6 +233,80 @@ def test_free_flight_episode(tmp_path):
         for sub in TETHER_ENTITIES + ("plots/tension",):
             assert f"/{name}/{sub}" not in summary["entities"]
         assert summary["entities"][f"/{name}/world/vehicle"]["rows"] == T
+
+
+def test_winch_episode_has_the_drum_and_the_winch_plots(winch_recorded):
+    _, path = winch_recorded
+    summary = read_recording(path)
+    entities = summary["entities"]
+    frames = WINCH_STEPS + 1  # the reset and every step
+    assert summary["timelines"]["sim_time"]["frames"] == frames
+    for sub in WORLD_ENTITIES + TETHER_ENTITIES + WINCH_ENTITIES + ("plots/tension",):
+        assert f"/winch/{sub}" in entities, f"/winch/{sub} missing"
+    for sub in WINCH_ENTITIES:
+        assert entities[f"/winch/{sub}"]["rows"] == frames, sub
+    drum = entities["/winch/world/drum"]
+    assert drum["static_rows"] >= 1  # the cylinder's geometry, once
+    assert {"Cylinders3D:radii", "Cylinders3D:colors", "Cylinders3D:labels"} <= set(drum["components"])
+    _, centers = read_component(path, "winch/world/drum", "Cylinders3D:centers")
+    np.testing.assert_allclose(centers[0].reshape(3), 0.0, atol=1e-9)  # at the anchor
+
+
+def test_winch_series_match_the_infos(winch_recorded):
+    readouts, path = winch_recorded
+    length = readouts["paid_out_length"]
+    rate = readouts["paid_out_rate"]
+    assert length.max() > length[0] + 0.1 and rate.min() < 0.0 < rate.max()  # out, then in: not a flat line
+    t, series = read_component(path, "winch/plots/paid_out_length", "Scalars:scalars")
+    np.testing.assert_allclose(t, np.arange(WINCH_STEPS + 1) * DT, atol=1e-9)
+    np.testing.assert_allclose(np.concatenate(series), length, rtol=1e-12)
+    _, speed = read_component(path, "winch/plots/drum_speed", "Scalars:scalars")
+    np.testing.assert_allclose(np.stack(speed), np.stack([readouts["paid_out_rate"], readouts["drum_command"]], 1),
+                               rtol=1e-12, atol=1e-12)
+    _, cells = read_component(path, "winch/plots/load_cells", "Scalars:scalars")
+    np.testing.assert_allclose(np.stack(cells), np.stack([readouts["tether_tension"], readouts["drum_tension"]], 1),
+                               rtol=1e-12, atol=1e-12)
+    # the drum's colour is its load cell on the tether's ramp (red end: the largest tension recorded)
+    t_max = max(readouts[k].max() for k in ("tether_tension", "anchor_tension", "drum_tension"))
+    want = tension_colors(readouts["drum_tension"], t_max).astype(np.uint32)
+    _, colors = read_component(path, "winch/world/drum", "Cylinders3D:colors")
+    rgba = np.concatenate(colors).astype(np.uint32)
+    np.testing.assert_array_equal(np.stack([rgba >> 24, (rgba >> 16) & 255, (rgba >> 8) & 255], axis=1), want)
+
+
+def test_no_winch_entities_without_the_winch_keys(recorded, tmp_path):
+    _, path, _ = recorded
+    free = record_episodes({"free": circle_episode(T=20, tether=False)}, tmp_path / "free.rrd")
+    for p in (path, free):
+        summary = read_recording(p)
+        for name in summary["episodes"]:
+            for sub in WINCH_ENTITIES:
+                assert f"/{name}/{sub}" not in summary["entities"], (p.name, sub)
+
+
+def test_winch_keys_are_each_optional(tmp_path):
+    """Any winch entry makes the drum; each plot appears with the entries it shows."""
+    ep = circle_episode(T=20)
+    ep["paid_out_length"] = np.linspace(10.0, 11.0, 20)
+    summary = read_recording(record_episodes({"w": ep}, tmp_path / "w.rrd"))
+    for sub in ("world/drum", "plots/paid_out_length"):
+        assert f"/w/{sub}" in summary["entities"]
+    for sub in ("plots/drum_speed", "plots/load_cells"):
+        assert f"/w/{sub}" not in summary["entities"]
+
+
+def test_tmav_replay_keeps_a_winch_policys_readouts(tmp_path):
+    """``tmav replay`` of a winch policy (agents/replay.py) passes the winch's keys on: its file has the drum."""
+    from agents.replay import play
+
+    played = play("paper+length", wind="paper-5", seconds=0.2)
+    ep = played.episode
+    for key in replay.WINCH_KEYS:
+        assert ep[key].shape == (played.n_steps + 1,), key
+    assert np.all(np.isfinite(ep["element_tension"]))
+    summary = read_recording(record_episodes({"winch": ep}, tmp_path / "cli.rrd"))
+    for sub in WINCH_ENTITIES:
+        assert f"/winch/{sub}" in summary["entities"], sub
 
 
 def test_minimal_episode_and_derived_entries(tmp_path):

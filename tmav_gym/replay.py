@@ -19,8 +19,14 @@ An *episode* is a plain dict of numpy arrays over ``T`` control steps (SI units,
     reward          (T,)
     tilt            (T,)        rad                                [default: from the quaternion]
     arm_length      scalar      m, for drawing                     [default: 0.35]
+    paid_out_length (T,)        m, a ground winch's paid-out (unstretched) cable length  [winch only]
+    paid_out_rate   (T,)        m/s, + pays out                                          [winch only]
+    drum_command    (T,)        m/s, the step's commanded drum speed                     [winch only]
+    drum_tension    (T,)        N, the winch's load cell at the drum                     [winch only]
 
 Only ``time`` and ``position`` are required; every other entry is drawn/plotted when present.
+Any of the four winch entries makes the episode a winch episode: the drum is drawn at the anchor
+and the winch plots are added; without them the recording has none of the winch entities.
 
 * :class:`EpisodeBuffer` collects per-step ``info`` dicts into such an episode. It is pure
   numpy: the env never imports this module, and nothing here costs anything when unused.
@@ -39,6 +45,8 @@ Entity layout, per episode ``N``::
     /N/world                   ViewCoordinates (Z up)
     /N/world/ground            flat box (static)        /N/world/grid      grid lines (static)
     /N/world/anchor            point (static)           /N/world/target    point
+    /N/world/drum              winch only: the drum at the anchor (static cylinder), coloured by
+                               drum_tension on the tether ramp, labelled with length and rate
     /N/world/tether            one line strip per element, coloured by tension (blue low, red high)
     /N/world/tether/nodes      node points
     /N/world/vehicle           Transform3D (translation + quaternion) of the body frame
@@ -49,6 +57,7 @@ Entity layout, per episode ``N``::
     /N/world/wind              arrow from the vehicle, wind * wind_scale
     /N/world/trail             the path flown so far (decimated to <= trail_points vertices)
     /N/plots/{position_error, rms_error, tension, thrust, tilt, wind_speed, action, reward}
+    /N/plots/{paid_out_length, drum_speed (rate, command), load_cells (vehicle, drum)}  winch only
 """
 
 from __future__ import annotations
@@ -71,6 +80,7 @@ __all__ = [
     "DEFAULT_ARM_LENGTH",
     "EPISODE_KEYS",
     "TIMELINE",
+    "WINCH_KEYS",
     "EpisodeBuffer",
     "read_component",
     "read_recording",
@@ -99,7 +109,14 @@ EPISODE_KEYS = (
     "action",
     "reward",
     "tilt",
+    "paid_out_length",
+    "paid_out_rate",
+    "drum_command",
+    "drum_tension",
 )
+
+#: The winch's entries (of :data:`EPISODE_KEYS`): any of them makes an episode a winch episode.
+WINCH_KEYS = ("paid_out_length", "paid_out_rate", "drum_command", "drum_tension")
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9_.\-]+$")
 
@@ -108,6 +125,9 @@ _PLOTS = {
     "position_error": "Position error (m)",
     "rms_error": "RMS error, eq. 26 (m)",
     "tension": "Tether tension (N)",
+    "paid_out_length": "Paid-out length (m)",
+    "drum_speed": "Drum speed: rate, command (m/s)",
+    "load_cells": "Load cells: vehicle, drum (N)",
     "thrust": "Thrust |F| (N)",
     "tilt": "Tilt (deg)",
     "wind_speed": "Wind speed (m/s)",
@@ -143,6 +163,11 @@ WIND_COLOR = [0, 190, 220]
 ARM_COLORS = [[220, 40, 40]] + [[70, 70, 70]] * (N_ARMS - 1)  # arm 0 along X_B: red
 ROTOR_COLORS = [[90, 150, 230] if i % 2 == 0 else [230, 170, 60] for i in range(N_ARMS)]  # spin sense
 ROTOR_RADIUS = 0.35  # rotor disc radius per arm length
+# The winch drum as drawn (m): a symbol, larger than a real drum (5 cm radius) so that it shows at
+# the scale of a 10 m tether; its axis is horizontal along Y, its centre at the anchor.
+DRUM_DRAW_RADIUS = 0.25
+DRUM_DRAW_WIDTH = 0.6
+DRUM_AXIS = (0.0, 1.0, 0.0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -309,8 +334,9 @@ def _normalize_episode(name: str, ep: Any) -> dict[str, Any]:
         None if et is None or nodes is None else _as_array(name, "element_tension", et, (T, nodes.shape[1] - 1))
     )
 
-    for key in ("tether_tension", "anchor_tension", "rms_error", "reward", "tilt"):
+    for key in ("tether_tension", "anchor_tension", "rms_error", "reward", "tilt", *WINCH_KEYS):
         out[key] = opt(key, (T,))
+    out["winch"] = any(out[key] is not None for key in WINCH_KEYS)
     for key in ("thrust_vector", "wind", "position_error"):
         out[key] = opt(key, (T, 3))
 
@@ -350,6 +376,31 @@ def tension_colors(tension: np.ndarray, t_max: float, t_min: float = 0.0) -> np.
     upper = _COOLWARM[1] + w * (_COOLWARM[2] - _COOLWARM[1])
     c = np.where(lo[..., None], lower, upper)
     return np.round(c).astype(np.uint8)
+
+
+def _anchor(ep: dict[str, Any]) -> np.ndarray:
+    """The anchor (m): the tether's first node, the origin without a tether."""
+    return ep["tether_nodes"][0, 0] if ep["tether_nodes"] is not None else np.zeros(3)
+
+
+def _drum_rotation(rr: Any) -> Any:
+    """The rotation that turns a Rerun cylinder's +Z axis onto ``DRUM_AXIS``."""
+    z, axis = np.array([0.0, 0.0, 1.0]), np.asarray(DRUM_AXIS, dtype=float) / np.linalg.norm(DRUM_AXIS)
+    normal = np.cross(z, axis)
+    sin = float(np.linalg.norm(normal))
+    if sin < 1e-12:  # along Z already (or against it: a cylinder is symmetric)
+        return rr.RotationAxisAngle(axis=[1.0, 0.0, 0.0], radians=0.0)
+    return rr.RotationAxisAngle(axis=normal / sin, radians=math.atan2(sin, float(z @ axis)))
+
+
+def drum_labels(ep: dict[str, Any]) -> list[str]:
+    """Per step, the drum's label: paid-out length and pay-out rate (+ pays out), those present."""
+    parts = []
+    if ep["paid_out_length"] is not None:
+        parts.append([f"{v:.2f} m" for v in ep["paid_out_length"]])
+    if ep["paid_out_rate"] is not None:
+        parts.append([f"{v:+.2f} m/s" for v in ep["paid_out_rate"]])
+    return [", ".join(p) for p in zip(*parts)] if parts else ["drum"] * ep["T"]
 
 
 def arm_tips(arm_length: float) -> np.ndarray:
@@ -479,7 +530,7 @@ def record_episodes(
     if tension_max is None:
         tension_max = 0.0
         for ep in eps.values():
-            for key in ("element_tension", "tether_tension", "anchor_tension"):
+            for key in ("element_tension", "tether_tension", "anchor_tension", "drum_tension"):
                 if ep[key] is not None and np.any(np.isfinite(ep[key])):
                     tension_max = max(tension_max, float(np.nanmax(ep[key])))
         tension_max = tension_max if tension_max > 0 else 1.0
@@ -556,6 +607,21 @@ def log_scene_static(rr: Any, rec: Any, world: str, ep: dict[str, Any], *, color
         )
         rec.log(f"{world}/tether", rr.LineStrips3D.from_fields(radii=0.012), static=True)
         rec.log(f"{world}/tether/nodes", rr.Points3D.from_fields(radii=0.025, colors=[NODE_COLOR]), static=True)
+    if ep["winch"]:
+        # the geometry is static; colours and labels change per step (send_scene), so they are not
+        # logged here: static data of a component would hide its temporal data
+        rec.log(
+            f"{world}/drum",
+            rr.Cylinders3D(
+                lengths=[DRUM_DRAW_WIDTH],
+                radii=[DRUM_DRAW_RADIUS],
+                centers=[_anchor(ep)],
+                rotation_axis_angles=[_drum_rotation(rr)],
+                fill_mode=rr.components.FillMode.Solid,
+                show_labels=True,
+            ),
+            static=True,
+        )
 
     arm = ep["arm_length"]
     rec.log(f"{world}/vehicle", rr.TransformAxes3D(axis_length=0.6 * arm), static=True)
@@ -626,6 +692,11 @@ def send_scene(
         )
         send(f"{world}/tether/nodes", rr.Points3D.columns(positions=nodes.reshape(-1, 3)).partition(np.full(T, n)))
 
+    if ep["winch"]:
+        tension = ep["drum_tension"] if ep["drum_tension"] is not None else np.full(T, np.nan)
+        colors = tension_colors(tension, tension_max)
+        send(f"{world}/drum", rr.Cylinders3D.columns(colors=colors, labels=drum_labels(ep)))
+
     q_xyzw = ep["quaternion"][:, [1, 2, 3, 0]]  # rerun quaternions are (x, y, z, w)
     send(f"{world}/vehicle", rr.Transform3D.columns(translation=pos, quaternion=q_xyzw))
     if ep["thrust_vector"] is not None:
@@ -682,6 +753,17 @@ def _log_episode(
     tension_cols = [(lab, v) for lab, v in tension_cols if v is not None]
     if tension_cols:
         series("tension", np.stack([v for _, v in tension_cols], axis=1), [lab for lab, _ in tension_cols])
+    if ep["paid_out_length"] is not None:
+        series("paid_out_length", ep["paid_out_length"], ["length"])
+    speed_cols = [(lab, ep[key]) for lab, key in (("rate", "paid_out_rate"), ("command", "drum_command"))]
+    speed_cols = [(lab, v) for lab, v in speed_cols if v is not None]
+    if speed_cols:
+        series("drum_speed", np.stack([v for _, v in speed_cols], axis=1), [lab for lab, _ in speed_cols])
+    if ep["drum_tension"] is not None:
+        # both load cells side by side: the line's pull at the vehicle and at the drum
+        cells = [("vehicle", ep["tether_tension"]), ("drum", ep["drum_tension"])]
+        cells = [(lab, v) for lab, v in cells if v is not None]
+        series("load_cells", np.stack([v for _, v in cells], axis=1), [lab for lab, _ in cells])
     if ep["thrust_vector"] is not None:
         series("thrust", np.linalg.norm(ep["thrust_vector"], axis=1), ["|F|"])
     if ep["tilt"] is not None:
@@ -690,7 +772,11 @@ def _log_episode(
         series("wind_speed", np.linalg.norm(ep["wind"], axis=1), ["|w|"])
     if ep["action"] is not None:
         m = ep["action"].shape[1]
-        series("action", ep["action"], ["xyz"[i] if m == 3 else f"a{i}" for i in range(m)])
+        if m == 4 and ep["winch"]:  # the thrust vector and the drum's entry
+            labels = ["x", "y", "z", "drum"]
+        else:
+            labels = ["xyz"[i] if m == 3 else f"a{i}" for i in range(m)]
+        series("action", ep["action"], labels)
     if ep["reward"] is not None:
         series("reward", ep["reward"], ["reward"])
 
@@ -709,6 +795,12 @@ def _blueprint(rrb: Any, eps: Mapping[str, dict[str, Any]]) -> Any:
             present.add("thrust")
         if ep["wind"] is not None:
             present.add("wind_speed")
+        if ep["paid_out_length"] is not None:
+            present.add("paid_out_length")
+        if ep["paid_out_rate"] is not None or ep["drum_command"] is not None:
+            present.add("drum_speed")
+        if ep["drum_tension"] is not None:
+            present.add("load_cells")
     plots = [
         rrb.TimeSeriesView(name=title, contents=[f"/{n}/plots/{key}" for n in names])
         for key, title in _PLOTS.items()
