@@ -13,11 +13,14 @@ The scene: the ground, the anchor at the origin, the target ``r_d``, the tether 
 nodes with each element coloured by its axial force (``element_tension``; blue 0 N, grey, red at
 the vehicle's weight ``m g``), the octocopter's 8 arms (arm 0 along X_B, red) and rotor discs
 turned by the attitude quaternion, and the thrust vector (``THRUST_SCALE``) and the wind at the
-vehicle (``WIND_SCALE``) as arrows from it.
+vehicle (``WIND_SCALE``) as arrows from it. With a ground winch (an info with the winch keys,
+``paid_out_length`` ...) also the drum at the anchor, coloured by its load cell (``drum_tension``)
+on the tether's ramp; the tether's elements are then stretched against the paid-out length.
 
 ``"rgb_array"``: a fixed perspective camera frames the anchor and the target with room around
 them; the octocopter is drawn ``VEHICLE_SCALE`` times its size (its 0.31 m arms would be 9 px
-at 480 px); a text line gives the time, the RMS error (eq 26) and the tension at the vehicle.
+at 480 px); a text line gives the time, the RMS error (eq 26) and the tension at the vehicle,
+and with a winch an inset bottom left the paid-out length, its rate and both load cells.
 The few lines and polygons of the scene are projected in numpy onto a 2D matplotlib Axes (Agg
 canvas, no pyplot) and drawn over a background rendered once: several times faster than
 mplot3d, which also sorts whole collections by depth and drew the ground over the tether
@@ -39,27 +42,32 @@ from typing import Any
 import numpy as np
 
 from . import replay
-from .physics.params import P_ARM, P_GRAVITY, P_MASS
+from .physics.params import P_ARM, P_GRAVITY, P_MASS, P_TETHER_LENGTH
 from .physics.tether import element_geometry, tether_tension
 from .physics.vehicle import rotation_matrix
 
-__all__ = ["RERUN_SAVE", "Camera", "FrameRenderer", "LiveView", "element_tension", "make_renderer"]
+__all__ = ["RERUN_SAVE", "Camera", "FrameRenderer", "LiveView", "element_tension", "has_winch", "make_renderer"]
 
 RERUN_SAVE = "TMAV_RERUN_SAVE"  # environment variable: human mode writes to this .rrd instead of a viewer
 THRUST_SCALE = 0.1  # m of arrow per N of thrust
 WIND_SCALE = 0.4  # m of arrow per m/s of wind
 VEHICLE_SCALE = 3.0  # the frames draw the octocopter this many times its size, so that its attitude reads
+DRUM_SCALE = 1.6  # the frames draw the winch drum this many times the replay's symbol (replay.DRUM_DRAW_RADIUS)
 AZIMUTH = math.radians(-60.0)  # camera direction from the scene centre, from +X toward +Y
 ELEVATION = math.radians(25.0)  # camera height angle above the ground
 DISTANCE = 3.0  # camera distance from the scene centre, in framed heights (mild perspective)
 ROTOR_POINTS = 16  # vertices of a rotor disc outline
 
 
-def element_tension(nodes: np.ndarray, p: np.ndarray) -> np.ndarray:
+def element_tension(nodes: np.ndarray, p: np.ndarray, length: float | None = None) -> np.ndarray:
     """The axial force of every tether element (N, (n-1,)) from the node positions (n, 3) m: eqs
     8-10 of the simulator (``physics.tether``) with the elongation rate set to zero, since an info
-    carries node positions only (the damper's share is left out)."""
+    carries node positions only (the damper's share is left out). ``length`` (m) is the tether's
+    unstretched length, a winch's paid-out length; None: the configured one in ``p``."""
     nodes = np.ascontiguousarray(nodes, dtype=np.float64)
+    if length is not None:  # a winch: the elements' rest length follows the drum
+        p = p.copy()
+        p[P_TETHER_LENGTH] = float(length)
     _, length, _ = element_geometry(nodes, np.zeros_like(nodes))
     return tether_tension(length, np.zeros_like(length), p)
 
@@ -91,7 +99,29 @@ class _Scene:
         nodes = np.asarray(info["tether_nodes"], dtype=float)
         if nodes.shape[0] < 2:
             return np.zeros((0, 3)), np.zeros(0)
-        return nodes, element_tension(nodes, self.p)
+        return nodes, element_tension(nodes, self.p, info.get("paid_out_length"))
+
+
+def has_winch(info: dict[str, Any]) -> bool:
+    """Whether an info comes from a winch env (it carries the winch's keys)."""
+    return any(key in info for key in replay.WINCH_KEYS)
+
+
+def _convex_hull(points: np.ndarray) -> np.ndarray:
+    """The convex hull (k, 2) of 2D points (m, 2), counter-clockwise (Andrew's monotone chain)."""
+    pts = sorted(map(tuple, np.asarray(points, dtype=float)))
+
+    def chain(seq: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        out: list[tuple[float, float]] = []
+        for q in seq:
+            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (q[1] - out[-2][1])
+                                     - (out[-1][1] - out[-2][1]) * (q[0] - out[-2][0])) <= 0.0:
+                out.pop()
+            out.append(q)
+        return out
+
+    lower, upper = chain(pts), chain(pts[::-1])
+    return np.array(lower[:-1] + upper[:-1])
 
 
 # --------------------------------------------------------------------------------------------
@@ -249,6 +279,7 @@ class FrameRenderer:
         self.thrust = FancyArrowPatch((0, 0), (1, 1), color=_rgb(replay.THRUST_COLOR), **arrow)
         self.wind = FancyArrowPatch((0, 0), (1, 1), color=_rgb(replay.WIND_COLOR), **arrow)
         self.moving = [self.shadow, self.tether, self.nodes, self.rotors, self.arms, self.target, self.thrust, self.wind]
+        self.winch: _WinchOverlay | None = None  # built at the first info with the winch's keys
         for artist in self.moving:
             ax.add_artist(artist)
             artist.set_animated(True)  # left out of the background
@@ -281,6 +312,11 @@ class FrameRenderer:
     def __call__(self, info: dict[str, Any]) -> np.ndarray:
         cam = self.camera
         scene = self.scene
+        winch = None
+        if has_winch(info):
+            if self.winch is None:
+                self.winch = _WinchOverlay(self)
+            winch = self.winch
         pos = np.asarray(info["position"], dtype=float)
         R = rotation_matrix(np.ascontiguousarray(info["quaternion"], dtype=np.float64))
 
@@ -302,11 +338,19 @@ class FrameRenderer:
         self._arrow(self.thrust, pos, np.asarray(info["thrust_vector"], dtype=float) * THRUST_SCALE)
         self._arrow(self.wind, pos, np.asarray(info["wind"], dtype=float) * WIND_SCALE)
 
-        self.canvas.restore_region(self.background)
-        for artist in self.moving:
+        if winch is None:
+            self.canvas.restore_region(self.background)
+            moving = self.moving
+        else:
+            winch.update(info)
+            self.canvas.restore_region(winch.background)
+            moving = [self.shadow, winch.drum, *self.moving[1:]]  # the tether leaves the drum: drawn over it
+        for artist in moving:
             self.ax.draw_artist(artist)
         frame = np.array(self.canvas.buffer_rgba())[:, :, :3]
         self.text.paste(frame, (info["time"], info["rms_error"], info["tether_tension"]))
+        if winch is not None:
+            winch.paste(frame, info)
         return frame
 
     def _arrow(self, arrow: Any, origin: np.ndarray, vector: np.ndarray) -> None:
@@ -316,6 +360,68 @@ class FrameRenderer:
 
     def close(self) -> None:
         self.fig.clear()
+
+
+class _WinchOverlay:
+    """What a frame of a winch env adds: the drum at the anchor (its silhouette and near end face,
+    coloured by the drum's load cell) and an inset with the paid-out length, its rate and both load
+    cells. Built lazily, so that the frames of an info without the winch's keys stay as they were:
+    its labels go into a second background, copied from the renderer's figure."""
+
+    FIELDS = (
+        ("paid out ", "{:6.2f}", " m"),
+        ("rate     ", "{:6.2f}", " m/s"),
+        ("T vehicle", "{:6.1f}", " N"),
+        ("T drum   ", "{:6.1f}", " N"),
+    )
+    KEYS = ("paid_out_length", "paid_out_rate", "tether_tension", "drum_tension")
+
+    def __init__(self, r: FrameRenderer):
+        from matplotlib.collections import PolyCollection
+        from matplotlib.patches import FancyBboxPatch
+
+        self.scene = r.scene
+        ax = r.ax
+        px = min(r.width, r.height) / 480.0
+        # the drum as drawn: the 3D replay's symbol, enlarged, centred at the anchor
+        radius, width = DRUM_SCALE * replay.DRUM_DRAW_RADIUS, DRUM_SCALE * replay.DRUM_DRAW_WIDTH
+        axis = np.asarray(replay.DRUM_AXIS, dtype=float)
+        u = np.cross(axis, [0.0, 0.0, 1.0])
+        u = u / np.linalg.norm(u) if np.linalg.norm(u) > 0 else np.array([1.0, 0.0, 0.0])
+        v = np.cross(axis, u)
+        angle = np.linspace(0.0, 2.0 * math.pi, 2 * ROTOR_POINTS, endpoint=False)
+        ring = radius * (np.cos(angle)[:, None] * u + np.sin(angle)[:, None] * v)
+        ends = [ring + 0.5 * width * axis, ring - 0.5 * width * axis]
+        # the end face that turns toward the camera (the camera is fixed: once)
+        near = ends[0] if float(np.dot(axis, r.camera.eye)) > 0.0 else ends[1]
+        cam = r.camera
+        self.drum = PolyCollection([_convex_hull(cam(np.concatenate(ends))), cam(near)],
+                                   edgecolors=[(0.15, 0.15, 0.15)], linewidths=1.0 * px)
+        self.drum.set_animated(True)
+        ax.add_artist(self.drum)
+
+        # the inset: a box of the figure's colour (the pasted digits carry it) with one line per field
+        size = 11 * px
+        pitch = math.ceil(1.5 * size) + 2 * px
+        x0, y0 = 8 * px, r.height - 10 * px - len(self.FIELDS) * pitch - 14 * px
+        face = r.fig.get_facecolor()
+        box = FancyBboxPatch((x0, y0), 150 * px, len(self.FIELDS) * pitch + 16 * px, boxstyle=f"round,pad={2 * px}",
+                             facecolor=face, edgecolor=(0.5, 0.5, 0.5), linewidth=0.8 * px, zorder=2.5)
+        ax.add_patch(box)  # over the ground and the grid, under the texts (zorder 3)
+        ax.text(x0 + 6 * px, y0 + 2 * px, "winch", fontsize=9 * px, fontweight="bold", va="top", ha="left")
+        self.lines = [_TextLine(ax, [field], x0 + 6 * px, y0 + 14 * px + k * pitch, size, face)
+                      for k, field in enumerate(self.FIELDS)]
+        r.canvas.draw()
+        self.background = r.canvas.copy_from_bbox(r.fig.bbox)
+
+    def update(self, info: dict[str, Any]) -> None:
+        color = replay.tension_colors(np.array([info.get("drum_tension", np.nan)], dtype=float),
+                                      self.scene.tension_max)[0] / 255.0
+        self.drum.set_facecolors([color, 0.8 * color])  # the end face a little darker: it reads as a cylinder
+
+    def paste(self, frame: np.ndarray, info: dict[str, Any]) -> None:
+        for line, key in zip(self.lines, self.KEYS):
+            line.paste(frame, (info.get(key, math.nan),))
 
 
 # --------------------------------------------------------------------------------------------
@@ -372,6 +478,9 @@ class LiveView:
         if nodes.shape[0]:
             step["tether_nodes"] = [nodes]
             step["element_tension"] = [tension]
+        for key in replay.WINCH_KEYS:  # the drum at the anchor (replay.log_scene_static / send_scene)
+            if key in info:
+                step[key] = [info[key]]
         ep = replay._normalize_episode("env", step)
         if self.frame == 0:
             replay.log_scene_static(rr, self.rec, self.WORLD, ep, color=replay._episode_color(0),

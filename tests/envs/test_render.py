@@ -1,5 +1,6 @@
 """Rendering: rgb_array frames of the single, batched and SB3 envs (and the video recorders over
-them), the live Rerun view of human mode written headless to a file, and nothing imported when off."""
+them), the live Rerun view of human mode written headless to a file, the ground winch's drum and
+inset in both, and nothing imported when off."""
 
 import subprocess
 import sys
@@ -11,7 +12,7 @@ import gymnasium as gym
 from tmav_gym import replay
 from tmav_gym.envs import TetheredHoverSB3VecEnv, TetheredHoverVectorEnv
 from tmav_gym.physics.params import P_EA
-from tmav_gym.render import RERUN_SAVE, element_tension, make_renderer
+from tmav_gym.render import RERUN_SAVE, element_tension, has_winch, make_renderer
 
 SHORT = dict(episode_seconds=0.5, wind="paper-9")  # 25 steps
 PUSH = np.array([1.0, 0.0, 0.5])  # full tilt toward +X, a little more thrust: the vehicle moves
@@ -180,6 +181,94 @@ def test_human_mode_without_a_display_says_how_to_fix(warm, monkeypatch):
     monkeypatch.setattr(replay, "viewer_executable", lambda: None)
     with pytest.raises(RuntimeError, match=f"no 'rerun' executable.*{RERUN_SAVE}="):
         env.reset(seed=0)
+
+
+@pytest.fixture(scope="module")
+def winch_run():
+    """A winch env in rgb_array mode after 20 steps of the paper's thrust with the drum paying out:
+    (env, the last info, its frame)."""
+    env = gym.make("TetheredHover-v0", winch=True, render_mode="rgb_array", **SHORT)
+    env.reset(seed=0)
+    for _ in range(20):
+        action = env.unwrapped.baseline_action()
+        action[3] = 0.5  # 1 m/s out
+        *_, info = env.step(action)
+    yield env, info, env.render()
+    env.close()
+
+
+def _without_winch(info):
+    return {k: v for k, v in info.items() if k not in replay.WINCH_KEYS}
+
+
+def test_winch_frame_shows_the_drum_and_the_inset(winch_run):
+    env, info, frame = winch_run
+    assert has_winch(info) and not has_winch(_without_winch(info))
+    assert frame.shape == (480, 480, 3) and frame.dtype == np.uint8
+    s = env.unwrapped.settings
+    r = make_renderer("rgb_array", s, 480, 480)
+    np.testing.assert_array_equal(r(info), frame)
+    plain = r(_without_winch(info))
+    # without the winch's keys the frame is the one a renderer that never saw them draws
+    np.testing.assert_array_equal(plain, make_renderer("rgb_array", s, 480, 480)(_without_winch(info)))
+    changed = np.any(frame != plain, axis=2)
+    (col, row), = r.camera(np.zeros(3))  # the anchor
+    near_anchor = changed[int(row) - 25:int(row) + 25, int(col) - 25:int(col) + 25]
+    assert near_anchor.sum() > 300  # the drum
+    assert changed[380:, :170].sum() > 1000  # the inset, bottom left
+    assert not changed[:60].any()  # the text line at the top is the same
+
+    # the drum's colour is its load cell on the tether's ramp: red at the vehicle's weight
+    t_max = r.scene.tension_max
+    low, high = r(dict(info, drum_tension=0.0)), r(dict(info, drum_tension=t_max))
+    red = replay.tension_colors(np.array([t_max]), t_max)[0].astype(int)
+    patch = high[int(row) - 25:int(row) + 25, int(col) - 25:int(col) + 25].astype(int)
+    drum = np.any(patch != low[int(row) - 25:int(row) + 25, int(col) - 25:int(col) + 25], axis=2)
+    is_red = np.abs(patch - red).max(axis=2) <= 6
+    is_face = np.abs(patch - 0.8 * red).max(axis=2) <= 6  # its near end face, a little darker
+    assert (drum & (is_red | is_face)).sum() > 0.6 * drum.sum() > 100
+    r.close()
+
+
+def test_winch_tether_is_stretched_against_the_paid_out_length(winch_run):
+    """The element colours follow the drum: rest length paid_out_length / (n - 1), not the config's."""
+    env, info, _ = winch_run
+    s = env.unwrapped.settings
+    nodes = info["tether_nodes"]
+    assert abs(float(info["paid_out_length"]) - s.cfg.tether.length) > 0.2  # the two lengths differ here
+    r = make_renderer("rgb_array", s, 160, 160)
+    _, tension = r.scene.nodes_and_tension(info)
+    r.close()
+    np.testing.assert_array_equal(tension, element_tension(nodes, s.p, float(info["paid_out_length"])))
+    assert not np.allclose(tension, element_tension(nodes, s.p))
+
+
+def test_human_mode_shows_the_drum(warm, tmp_path, monkeypatch):
+    path = tmp_path / "winch.rrd"
+    monkeypatch.setenv(RERUN_SAVE, str(path))
+    env = gym.make("TetheredHover-v0", winch=True, render_mode="human", **SHORT)
+    env.reset(seed=0)
+    for _ in range(3):
+        *_, info = env.step(env.unwrapped.baseline_action())
+    env.close()
+    rec = replay.read_recording(path)
+    assert rec["entities"]["/env/world/drum"]["rows"] == 4  # the reset and 3 steps
+    assert rec["entities"]["/env/world/drum"]["static_rows"] >= 1
+    _, colors = replay.read_component(path, "env/world/drum", "Cylinders3D:colors")
+    s = env.unwrapped.settings
+    want = replay.tension_colors(np.array([info["drum_tension"]]), s.cfg.vehicle.mass * s.cfg.vehicle.gravity)[0]
+    rgba = int(colors[-1][0])
+    assert [rgba >> 24, (rgba >> 16) & 255, (rgba >> 8) & 255] == want.tolist()
+
+
+def test_no_drum_without_the_winch(warm, tmp_path, monkeypatch):
+    path = tmp_path / "plain.rrd"
+    monkeypatch.setenv(RERUN_SAVE, str(path))
+    env = gym.make("TetheredHover-v0", render_mode="human", **SHORT)
+    env.reset(seed=0)
+    env.step(env.unwrapped.baseline_action())
+    env.close()
+    assert "/env/world/drum" not in replay.read_recording(path)["entities"]
 
 
 def test_nothing_imported_without_a_render_mode():
