@@ -12,12 +12,13 @@ from agents import cli
 from agents.evaluate import (PAPER_SEED, TASK_NAMES, TASK_SEED, evaluate, play_episodes, saturated)
 from agents.policy import load_policy
 from agents.train_ppo import TEST_SEED, TRAIN_SEED_BASE, VALIDATION_SEED
-from tmav_gym import TASKS
+from tmav_gym import TASKS, WINCH_TASKS
 from tmav_gym.physics.params import C_F_MAX, C_F_MIN, C_PHI_MAX
 from tmav_gym.envs import TetheredHoverEnv
 
 FIELDS = {"policy", "config", "task", "wind_set", "wind_amplitude", "rms_mean", "rms_ci95", "rms_p90",
-          "failure_rate", "episodes", "thrust_mean", "saturation"}
+          "failure_rate", "episodes", "thrust_mean", "saturation", "drum", "tension_max", "anchor_tension_max",
+          "slack_fraction", "height_error_mean"}
 
 
 def test_every_task_gives_a_row_with_thrust_and_saturation():
@@ -71,4 +72,20 @@ def test_task_seeds_are_a_test_block_of_their_own():
     for i, a in enumerate(blocks):
         for b in blocks[i + 1:]:
             assert a.stop <= b.start or b.stop <= a.start
-    assert TASK_NAMES == ("hover", *TASKS)
+    assert TASK_NAMES == ("hover", *TASKS, *WINCH_TASKS)
+
+
+def test_winch_tasks_rows():
+    """A winch policy plays the winch tasks as they are; a fixed-tether policy plays the same episodes
+    with the fixed tether (the same rows as the fixed task's), and not the reach task's targets."""
+    tasks = ["wind_rejection", "winch_wind_rejection", "winch_reach"]
+    results = evaluate(["paper+I+FF", "paper+I+FF+tension"], ["tethered"], random_episodes=2, tasks=tasks)
+    rows = {(r["policy"], r["task"]): r for r in results}
+    assert set(rows) == {("paper+I+FF", "wind_rejection"), ("paper+I+FF", "winch_wind_rejection"),
+                         ("paper+I+FF+tension", "winch_wind_rejection"), ("paper+I+FF+tension", "winch_reach")}
+    fixed = rows[("paper+I+FF", "winch_wind_rejection")]
+    assert fixed["drum"] == "fixed" and rows[("paper+I+FF+tension", "winch_reach")]["drum"] == "tension"
+    same = {k: v for k, v in rows[("paper+I+FF", "wind_rejection")].items() if k != "task"}
+    assert {k: v for k, v in fixed.items() if k != "task"} == same
+    for r in results:
+        assert r["failure_rate"] == 0.0 and 0.0 <= r["slack_fraction"] <= 1.0 and r["tension_max"] > 0.0

@@ -519,7 +519,8 @@ def start_position(s: Settings, target: np.ndarray, u: np.ndarray) -> np.ndarray
     beyond its own weight, and above the ground."""
     pos = target + s.start_position_noise * u
     if s.cfg.tethered:
-        L = s.reach
+        # with a winch, within the paid-out length when it is given, else within the longest
+        L = float(s.start_length) if (s.winch and s.start_length != "auto") else s.reach
         chord = float(np.sqrt(pos @ pos))
         if chord > L:
             pos = pos * (L / chord)

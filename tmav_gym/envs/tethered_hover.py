@@ -113,6 +113,13 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     ``sim.advance``), so no policy gets more actuator than the baseline. ``info["thrust_vector"]``
     is the saturated command.
 
+    With ``winch=True`` (a ground winch at the anchor, ``tmav_gym.physics.winch``) the action has a
+    4th entry, the drum: in direct mode its speed command ``a[3] * speed_max`` (m/s, positive pays
+    out; 2 m/s), in residual mode ``v_length + drum_residual_scale * a[3]`` on the length law
+    ``v_length = d_dot + length_gain (|r| + slack_margin - L)`` (``tmav_gym.control.winch``) on the
+    true state. The drum's own loop limits its speed, acceleration and motor torque (``[winch]``
+    config table): a tension beyond the torque pays cable out whatever is commanded.
+
     ## Observation Space
     ``Box(-high, high, (24,), float32)`` by default (SI units, world frame ``S_R`` unless marked
     ``_B`` for the body frame). Values are clipped to the bounds; non-finite values read 0.
@@ -127,6 +134,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     | 15-17 | angular velocity ``omega`` in S_B (gyro)                      | 50          | rad/s |
     | 18-20 | tether force on the vehicle in S_B (load cell; 0 when free)   | 1000        | N     |
     | 21-23 | previous action (the clipped action just applied; 0 at reset) | 1           | -     |
+    | +4    | winch only: paid-out length, its rate, the drum's load cell, the previous drum action | length_max, 50, 1000, 1 | m, m/s, N, - |
     | 24-26 | wind velocity at the vehicle, world (only ``observe_wind``)   | 50          | m/s   |
     | last 3 | paper+I+FF's integral of the position error (only ``observe_integral``, after the wind if any) | 2 (its clamp) | m s |
 
@@ -184,7 +192,9 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     flight), ``wind`` (3,, m/s at the vehicle), ``thrust_vector`` (3,, N, the saturated command;
     zeros at reset), ``crashed`` / ``out_of_bounds`` / ``nonfinite``; after a step also ``action``
     (the clipped action), the reward terms, and the episode so far: ``episode_rms_error`` (m),
-    ``episode_return``, ``episode_length`` (steps). The batched envs give the same keys as
+    ``episode_return``, ``episode_length`` (steps); with a winch also ``paid_out_length`` (m),
+    ``paid_out_rate`` (m/s), ``drum_command`` (m/s) and ``drum_tension`` (N, the winch's load cell:
+    ``anchor_tension``). The batched envs give the same keys as
     (N, ...) arrays. These are the keys ``tmav_gym.replay.EpisodeBuffer`` reads.
 
     ## Rendering
@@ -207,6 +217,9 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     | wind rejection | `TetheredWindRejection-v0`, `FreeWindRejection-v0` | at rest at `r_d` | height U(8, 9) m, uniform over 4 m around the anchor's vertical (`target_range={"height": (8, 9), "radius": 4}`: at most 9.85 m from the anchor, so the 10 m tether hangs) | random sinusoid (the default's) + mean U(0, 5) m/s in a uniform horizontal direction + moderate Dryden turbulence |
     | turbulence | `TetheredTurbulence-v0`, `FreeTurbulence-v0` | at rest at `r_d` | as wind rejection | as wind rejection with severe Dryden turbulence and sinusoidal gusts up to 2 Hz (frequency U(0.2, 2) Hz) |
     | recovery | `TetheredRecovery-v0`, `FreeRecovery-v0` | the default offset (0.5 m, 0.5 m/s) | `(0, 0, 10)` | none |
+    | winch take-off | `TetheredWinchTakeoff-v0` (``winch=True``) | on the ground at the anchor, 3 m paid out; 15 s | `(0, 0, 10)` | the default's |
+    | winch reach | `TetheredWinchReach-v0` | at rest at `r_d`, paid out to the distance + 0.5 m | height U(12, 20) m, radius 8 m (beyond the fixed 10 m tether) | as wind rejection |
+    | winch wind rejection | `TetheredWinchWindRejection-v0` | as wind rejection, paid out to the distance + 0.5 m | as wind rejection | as wind rejection (the same episodes per seed) |
 
     ## Arguments
     ``gymnasium.make("TetheredHover-v0", **kwargs)`` (or ``FreeHover-v0``, which sets
@@ -243,6 +256,11 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     | `tilt_weight`          | `0.1`           | 1/rad, weight of `reward_tilt` |
     | `error_reward`         | `"rms"`         | `"rms"`: reward_rms = -E; `"squared"`: -E^2, whose episode sum is the episode RMS squared (times the steps) |
     | `termination_penalty`  | `"auto"`        | `"auto"` (see Rewards) or a fixed non-negative number |
+    | `winch`                | `False`         | a ground winch: the drum as a 4th action, its readings observed (see Action Space) |
+    | `drum_residual_scale`  | `1.0`           | m/s per unit drum action in residual mode |
+    | `slack_margin`         | `0.5`           | m, the length law's cable beyond the vehicle's distance |
+    | `length_gain`          | `2.0`           | 1/s, the length law's speed per metre of length error |
+    | `start_length`         | `"auto"`        | m paid out at reset: `"auto"` = the start's distance + `slack_margin` (a take-off: `length_min`), or a number |
     | `render_mode`          | `None`          | `None`, `"rgb_array"` or `"human"` (see Rendering) |
     | `width`, `height`      | `480`, `480`    | pixels of a rendered frame |
 
