@@ -423,7 +423,7 @@ def evaluate_baseline(env_kwargs: dict, episodes: int) -> float:
     vec.reset()
     rms = np.full(episodes, np.nan)
     while np.isnan(rms).any():
-        _, _, dones, infos = vec.step(np.zeros((episodes, 3)))
+        _, _, dones, infos = vec.step(np.zeros((episodes, *vec.action_space.shape)))
         for i in np.flatnonzero(dones & np.isnan(rms)):
             rms[i] = infos[i]["episode_rms_error"]
     return float(rms.mean())

@@ -51,7 +51,7 @@ def compute(inputs: Path, out: Path) -> None:
         for key, lanes in (("block", 4), ("full block", n_env)):
             new = results[key].copy()
             sim.advance_block(results[key], cmd, t, 0, lanes, s.h, s.n_substeps, s.p, s.c, winds, gusts, s.n,
-                              s.integrator, s.accurate_substeps, new)
+                              s.integrator, s.accurate_substeps, None, new)
             results[key] = new
         for i in range(4):
             results["alone"][i] = sim.advance(results["alone"][i], cmd[i], t[i], s.h, s.n_substeps, s.p, s.c,

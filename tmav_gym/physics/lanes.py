@@ -79,7 +79,6 @@ from .winch import (
     drum_rates_into,
     marking_length,
     fill_tether_lanes,
-    flat_value,
     keep_matrix_mass,
     lane_value,
     project_drum,
@@ -271,7 +270,7 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width, tl):
         ef = end_force.reshape(6, (ne + 1) * nl)
         for i in range(ne * nl):
             j = i + nl
-            lu = flat_value(tl, TL_LU, l_u, i)
+            lu = lane_value(tl, TL_LU, l_u, i)
             t[0, i], t[1, i], t[2, i], ls[i], lr[i], te[i] = element_axial(
                 x[0, j] - x[0, i], x[1, j] - x[1, i], x[2, j] - x[2, i], v[0, j] - v[0, i], v[1, j] - v[1, i],
                 v[2, j] - v[2, i], lu, ea, d, tension_only)
@@ -280,7 +279,7 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width, tl):
             ef[0, i], ef[1, i], ef[2, i], ef[3, i], ef[4, i], ef[5, i] = element_end_forces(
                 t[0, i], t[1, i], t[2, i], te[i], u[0, i] - 0.5 * (v[0, i] + v[0, j]),
                 u[1, i] - 0.5 * (v[1, i] + v[1, j]), u[2, i] - 0.5 * (v[2, i] + v[2, j]),
-                flat_value(tl, TL_DRAG_K, kd, i), flat_value(tl, TL_HALF_WEIGHT, half_weight, i))
+                lane_value(tl, TL_DRAG_K, kd, i), lane_value(tl, TL_HALF_WEIGHT, half_weight, i))
         # block b (node b + 1; the last is the vehicle, eq 17) is element b's far end and element
         # b + 1's near end (the zero element after the last for the vehicle)
         for b in range(ne):
@@ -293,7 +292,7 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width, tl):
         DYf = DY.reshape(Y.shape[0] * nl)
         for i in range(3 * nf * nl):  # rows S_NODES.. and iv.. as one run each
             DYf[S_NODES * nl + i] = Yf[iv * nl + i]
-            DYf[iv * nl + i] /= flat_value(tl, TL_NODE_MASS, mi, i)
+            DYf[iv * nl + i] /= lane_value(tl, TL_NODE_MASS, mi, i)
         convect_into(tl, node_pos, node_vel, DY, n, nl)
         drum_rates_into(tl, Y, DY, n, nl)
     for l in range(nl):

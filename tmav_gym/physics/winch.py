@@ -131,7 +131,8 @@ def _tether_lanes(drum_cmds, n, width):
 
 
 def lane_value(tl, row, default, l):
-    """Lane l's value of row ``row`` of a winch block's ``tl``, or ``default`` without a winch."""
+    """Lane l's value of row ``row`` of a winch block's ``tl``, or ``default`` without a winch; l may
+    also be the flat index e W + l of a per-element or per-row loop (``tether_lanes``)."""
     raise NotImplementedError
 
 
@@ -140,18 +141,6 @@ def _lane_value(tl, row, default, l):
     if _is_winch(tl):
         return lambda tl, row, default, l: tl[_at(tl, row, l)]
     return lambda tl, row, default, l: default
-
-
-def flat_value(tl, row, default, i):
-    """``lane_value`` at the flat index i = e W + l of a per-element or per-row loop."""
-    raise NotImplementedError
-
-
-@overload(flat_value, jit_options=_OPTS)
-def _flat_value(tl, row, default, i):
-    if _is_winch(tl):
-        return lambda tl, row, default, i: tl[_at(tl, row, i)]
-    return lambda tl, row, default, i: default
 
 
 def block_mass(tl, mb, vehicle, l):
