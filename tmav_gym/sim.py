@@ -32,6 +32,7 @@ from .physics.params import (
     S_QUAT,
     S_VEL,
     drum_row,
+    has_drum_rows,
     state_size,
 )
 from .physics.statics import following_velocities, ground_coil, static_tether
@@ -107,15 +108,16 @@ def tether_readout_into(state, t, p, wind, gusts, n, nodes_out):
             nodes_out[b + 1, k] = state[S_NODES + 3 * b + k]
     if p[P_TETHER_ON] == 0.0:
         return 0.0, 0.0, 0.0, 0.0, 0.0
-    winch = state.shape[0] > iv + 3 * nf  # a winch state: the drum rows after the nodes' (``physics.winch``)
-    length = state[iv + 3 * nf] if winch else p[P_TETHER_LENGTH]
-    tc = tether_constants_at(n, p, length) if winch else tether_constants(n, p)
+    winch = has_drum_rows(state, n)  # ``physics.winch``
+    r = drum_row(n)
+    length = state[r] if winch else p[P_TETHER_LENGTH]
+    tc = tether_constants_at(n, p, length)
     l_u, ea, d, tension_only = tc.l_u, tc.ea, tc.damping, tc.tension_only
     # the anchor's element: from O (at rest) to node 1 (the vehicle when n = 2)
     j1 = iv if nf > 0 else S_VEL
     if winch:
         t_anchor = drum_tension(nodes_out[1, 0], nodes_out[1, 1], nodes_out[1, 2], state[j1], state[j1 + 1],
-                                state[j1 + 2], length, state[iv + 3 * nf + 1], n, p)
+                                state[j1 + 2], length, state[r + 1], n, p)
     else:
         _, _, _, _, _, t_anchor = element_axial(nodes_out[1, 0], nodes_out[1, 1], nodes_out[1, 2], state[j1],
                                                 state[j1 + 1], state[j1 + 2], l_u, ea, d, tension_only)
@@ -126,7 +128,7 @@ def tether_readout_into(state, t, p, wind, gusts, n, nodes_out):
         va0, va1, va2 = state[ja], state[ja + 1], state[ja + 2]
     vb0, vb1, vb2 = state[S_VEL], state[S_VEL + 1], state[S_VEL + 2]
     if winch and nf == 0:  # the vehicle's element is the drum's: the cable leaves the drum at its speed
-        kappa = state[iv + 3 * nf + 1] / l_u
+        kappa = state[r + 1] / l_u
         va0, va1, va2 = kappa * nodes_out[1, 0], kappa * nodes_out[1, 1], kappa * nodes_out[1, 2]
     t0, t1, t2, _, _, t_vehicle = element_axial(
         nodes_out[n - 1, 0] - nodes_out[n - 2, 0], nodes_out[n - 1, 1] - nodes_out[n - 2, 1],

@@ -22,7 +22,8 @@ from ._threads import run_blocks
 from ..control.saturated import saturate_thrust_vector
 from ..control.winch import length_law_speed
 from ..physics.params import C_F_MAX, C_F_MIN, C_PHI_MAX
-from ..physics.params import P_LENGTH_MAX, P_LENGTH_MIN, P_TETHER_LENGTH, S_NODES, S_OMEGA, S_POS, S_QUAT, S_VEL
+from ..physics.params import P_LENGTH_MAX, P_LENGTH_MIN, P_TETHER_LENGTH, S_OMEGA, S_POS, S_QUAT, S_VEL
+from ..physics.params import drum_row, has_drum_rows
 from ..physics.vehicle import rotation_matrix
 from ..physics.wind import wind_velocity
 
@@ -142,7 +143,7 @@ def length_law(state, n, e, p):
     dist = math.sqrt(state[S_POS] ** 2 + state[S_POS + 1] ** 2 + state[S_POS + 2] ** 2)
     rate = (state[S_POS] * state[S_VEL] + state[S_POS + 1] * state[S_VEL + 1] + state[S_POS + 2] * state[S_VEL + 2]) \
         / max(dist, 1e-9)
-    return length_law_speed(dist, rate, state[S_NODES + 6 * (n - 2)], e[E_SLACK_MARGIN], e[E_LENGTH_GAIN],
+    return length_law_speed(dist, rate, state[drum_row(n)], e[E_SLACK_MARGIN], e[E_LENGTH_GAIN],
                             p[P_LENGTH_MIN], p[P_LENGTH_MAX])
 
 
@@ -170,7 +171,7 @@ def _store_drum_command(drum, i, a, state, n, e, p):
 
 
 def record_drum_command(drum, i, rec):
-    """The step's drum command into env i's record (0 without a winch)."""
+    """The step's drum command into env i's record with a winch (``readout_into`` leaves it 0)."""
     raise NotImplementedError
 
 
@@ -180,15 +181,12 @@ def _record_drum_command(drum, i, rec):
         def impl(drum, i, rec):
             rec[i, R_DRUM_CMD] = drum[i]
         return impl
-
-    def none(drum, i, rec):
-        rec[i, R_DRUM_CMD] = 0.0
-    return none
+    return lambda drum, i, rec: None
 
 
 @njit(cache=True)
 def prepare(action, state, target, c, e):
-    a = np.empty(3)
+    a = np.empty(action.shape[0])
     cmd = np.empty(3)
     prepare_one(action, state, target, c, e, a, cmd)
     return a, cmd
@@ -222,12 +220,6 @@ def _all_finite(x):
 
 
 @njit(cache=True, forceinline=True)
-def e_winch(y, n):
-    """Whether state y carries a winch's drum rows."""
-    return y.shape[0] > S_NODES + 6 * (n - 2)
-
-
-@njit(cache=True, forceinline=True)
 def readout_into(y, t, p, c, wind, gusts, n, target, cmd, rec_out, nodes_out):
     """The record of state y (info: ``position``, ``velocity``, ``quaternion``, ``angular_velocity``,
     ``position_error``, ``rms_error`` (eq 26), ``tether_tension``, ``anchor_tension``,
@@ -258,12 +250,13 @@ def readout_into(y, t, p, c, wind, gusts, n, target, cmd, rec_out, nodes_out):
     rec_out[R_ERR2] = err2 / 3.0
     rec_out[R_TENSION] = tension
     rec_out[R_ANCHOR] = anchor
-    if e_winch(y, n):
-        rec_out[R_LENGTH] = y[S_NODES + 6 * (n - 2)]
-        rec_out[R_LENGTH_RATE] = y[S_NODES + 6 * (n - 2) + 1]
+    if has_drum_rows(y, n):
+        rec_out[R_LENGTH] = y[drum_row(n)]
+        rec_out[R_LENGTH_RATE] = y[drum_row(n) + 1]
     else:
         rec_out[R_LENGTH] = p[P_TETHER_LENGTH]
         rec_out[R_LENGTH_RATE] = 0.0
+    rec_out[R_DRUM_CMD] = 0.0  # the step's command, when there is one, is the step's to record
     rec_out[R_TILT] = math.acos(min(max(R[2, 2], -1.0), 1.0))
     return R, force, air, math.sqrt(err2)
 

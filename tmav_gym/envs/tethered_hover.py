@@ -391,7 +391,6 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
                                     self._zeros_action, self._zeros_action, self._zeros3, ep.noise[0], s.noise_std,
                                     s.obs_high, s.e, ep.armed, s.n_steps)
         rec[K.R_THRUST:K.R_THRUST + 3] = 0.0
-        rec[K.R_DRUM_CMD] = 0.0
         if self._base is not None:
             self._base.reset()
             self._last_obs = obs
@@ -461,11 +460,8 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         prev = self._state
         if np.isnan(np.asarray(a, dtype=np.float64)).any():
             return False, None, None, None, prev, None
-        a_clip, cmd = K.prepare(np.asarray(a, dtype=np.float64)[:3], prev, ep.target, s.c, e)
-        drum = None
-        if s.winch:
-            a_clip = np.append(a_clip, np.clip(a[3], -1.0, 1.0))
-            drum = np.array([K.drum_command(a_clip, prev, s.n, e, s.p)])
+        a_clip, cmd = K.prepare(np.asarray(a, dtype=np.float64), prev, ep.target, s.c, e)
+        drum = np.array([K.drum_command(a_clip, prev, s.n, e, s.p)]) if s.winch else None
         try:
             new = sim.advance(prev, cmd, k * s.ctrl_dt, s.h, s.n_substeps, s.p, s.c, ep.wind, ep.gusts, s.n,
                               s.integrator, s.accurate_substeps, drum)
@@ -480,7 +476,8 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
             obs, rec, nodes = K.observe(new, *args)
         if rec[K.R_NONFINITE] != 0.0:
             new = prev
-        rec[K.R_DRUM_CMD] = drum[0] if drum is not None else 0.0
+        if drum is not None:
+            rec[K.R_DRUM_CMD] = drum[0]
         return True, obs, rec, nodes, new, a_clip
 
     # ---- rendering ----------------------------------------------------------------------------

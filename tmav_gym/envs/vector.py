@@ -122,7 +122,6 @@ class HoverBatch:
                                           np.zeros(k, dtype=np.int64), s.noise_std, s.obs_high, s.e, self.armed[idx],
                                           np.full(k, s.n_steps, dtype=np.int64))
         rec[:, K.R_THRUST:K.R_THRUST + 3] = 0.0
-        rec[:, K.R_DRUM_CMD] = 0.0
         if self.base is not None:
             mask = np.zeros(self.num_envs, dtype=np.bool_)
             mask[idx] = True
@@ -217,7 +216,8 @@ class HoverBatch:
             obs, rec, nodes = K.observe_batch(new, *args)
         except _PHYSICS_ERRORS:
             obs, rec, nodes = self._observe_each(new, *args)
-        rec[:, K.R_DRUM_CMD] = drum if drum is not None else 0.0
+        if drum is not None:
+            rec[:, K.R_DRUM_CMD] = drum
         return new, a_clip, obs, rec, nodes
 
     def _observe_each(self, new, prev, *rest):

@@ -17,6 +17,8 @@ so ``n - 1`` elements and ``n - 2`` free interior nodes:
     [13+6(n-2):13+6(n-2)+2] with a winch only: paid-out unstretched length L (m), its rate (m/s)
 """
 
+from numba import njit
+
 # ---- parameter vector slots -------------------------------------------------------------
 P_MASS = 0  # kg, m (Table 1)
 P_GRAVITY = 1  # m/s^2, g (Table 1)
@@ -102,9 +104,17 @@ D_LENGTH = 0  # m, paid-out unstretched length L
 D_RATE = 1  # m/s, dL/dt (positive: paying out)
 
 
-def drum_row(n_nodes: int) -> int:
-    """Index of the first drum row (L) in a winch state of ``n_nodes`` nodes."""
+@njit(cache=True, forceinline=True)
+def drum_row(n_nodes):
+    """Index of the first drum row (L) in a winch state of ``n_nodes`` nodes (compiled: the kernels
+    read it too)."""
     return S_NODES + 6 * (n_nodes - 2)
+
+
+@njit(cache=True, forceinline=True)
+def has_drum_rows(state, n_nodes):
+    """Whether the state vector carries a winch's drum rows."""
+    return state.shape[0] > drum_row(n_nodes)
 
 
 # Fast-math for the kernels: only "no signed zeros". The value-changing flags (reassociation,

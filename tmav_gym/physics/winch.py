@@ -84,6 +84,7 @@ from .params import (
     P_WINCH_SPEED_MAX,
     P_WINCH_TORQUE_MAX,
     S_NODES,
+    drum_row,
 )
 from .tether import element_axial, tether_constants_at
 
@@ -95,9 +96,8 @@ TL_HALF_WEIGHT = 3  # N, half an element's weight
 TL_DRAG_K = 4  # kg/m, an element's drag constant (eqs 11-13)
 TL_MATRIX_MASS = 5  # kg, the node mass in the step's implicit matrix (the step start's)
 TL_ACCEL = 6  # m/s^2, the drum acceleration held over the physics step
-TL_TENSION = 7  # N, the tension at the drum (T_0, the winch's load cell) at the physics step's start
-TL_LU_RATE = 8  # m/s, dl_u/dt = L_dot / (n - 1)
-N_TL = 9
+TL_LU_RATE = 7  # m/s, dl_u/dt = L_dot / (n - 1)
+N_TL = 8
 
 _OPTS = {"fastmath": FASTMATH, "error_model": "numpy"}
 
@@ -222,7 +222,7 @@ def fill_tether_lanes(tl, Y, p, n, nl):
 def _fill_tether_lanes(tl, Y, p, n, nl):
     if _is_winch(tl):
         def impl(tl, Y, p, n, nl):
-            r = S_NODES + 6 * (n - 2)
+            r = drum_row(n)
             for l in range(nl):
                 length = Y[r, l]
                 tc = tether_constants_at(n, p, length)
@@ -288,7 +288,7 @@ def drum_rates_into(tl, Y, DY, n, nl):
 def _drum_rates_into(tl, Y, DY, n, nl):
     if _is_winch(tl):
         def impl(tl, Y, DY, n, nl):
-            r = S_NODES + 6 * (n - 2)
+            r = drum_row(n)
             for l in range(nl):
                 DY[r, l] = Y[r + 1, l]
                 DY[r + 1, l] = tl[_at(tl, TL_ACCEL, l)]
@@ -332,8 +332,8 @@ def drum_tension(x0, x1, x2, v0, v1, v2, length, rate, n, p):
 
 
 def drum_step_into(tl, drum_cmds, Y, p, n, lo, nl):
-    """At a physics step's start, per lane of a winch block: the tension at the drum and the drum
-    acceleration the speed command ``drum_cmds[lo + l]`` gives, held over the step."""
+    """At a physics step's start, per lane of a winch block: the drum acceleration the speed command
+    ``drum_cmds[lo + l]`` gives at the tension at the drum then, held over the step."""
     raise NotImplementedError
 
 
@@ -341,14 +341,13 @@ def drum_step_into(tl, drum_cmds, Y, p, n, lo, nl):
 def _drum_step_into(tl, drum_cmds, Y, p, n, lo, nl):
     if _is_winch(tl):
         def impl(tl, drum_cmds, Y, p, n, lo, nl):
-            r = S_NODES + 6 * (n - 2)
+            r = drum_row(n)
             nf = n - 2
             ix = S_NODES if nf > 0 else 0  # the drum element's far node: node 1 (the vehicle if n = 2)
             iv = S_NODES + 3 * nf if nf > 0 else 3
             for l in range(nl):
                 t0 = drum_tension(Y[ix, l], Y[ix + 1, l], Y[ix + 2, l], Y[iv, l], Y[iv + 1, l], Y[iv + 2, l],
                                   Y[r, l], Y[r + 1, l], n, p)
-                tl[_at(tl, TL_TENSION, l)] = t0
                 tl[_at(tl, TL_ACCEL, l)] = drum_acceleration(drum_cmds[lo + l], Y[r, l], Y[r + 1, l], t0, p)
         return impl
     return lambda tl, drum_cmds, Y, p, n, lo, nl: None
@@ -364,7 +363,7 @@ def project_drum(tl, Y, p, n, nl):
 def _project_drum(tl, Y, p, n, nl):
     if _is_winch(tl):
         def impl(tl, Y, p, n, nl):
-            r = S_NODES + 6 * (n - 2)
+            r = drum_row(n)
             lo, hi = p[P_LENGTH_MIN], p[P_LENGTH_MAX]
             for l in range(nl):
                 if Y[r, l] < lo:
