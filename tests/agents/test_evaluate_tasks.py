@@ -89,3 +89,27 @@ def test_winch_tasks_rows():
     assert {k: v for k, v in fixed.items() if k != "task"} == same
     for r in results:
         assert r["failure_rate"] == 0.0 and 0.0 <= r["slack_fraction"] <= 1.0 and r["tension_max"] > 0.0
+
+
+class _ZeroResidual:
+    """A residual policy that adds nothing, on paper+I+FF and the tension law (``drum_base``)."""
+
+    env_kwargs = {"action_mode": "residual", "residual_base": "paper+I+FF", "winch": True, "drum_base": "tension"}
+
+    def start(self, vec_env) -> None:
+        pass
+
+    def act(self, vec_env, obs, dones=None):
+        return np.zeros((vec_env.num_envs, 4))
+
+
+def test_a_zero_residual_on_the_tension_law_is_paper_iff_tension():
+    """``drum_base="tension"``: a zero action plays exactly the classical paper+I+FF+tension episodes
+    (the thrust and the drum both from the observation, integrators per env)."""
+    from tmav_gym import WINCH_TASKS
+
+    kwargs = {**WINCH_TASKS["winch_wind_rejection"], "episode_seconds": 2.0}
+    law = play_episodes(load_policy("paper+I+FF+tension"), "tethered", kwargs, seed=7, episodes=3)
+    zero = play_episodes(_ZeroResidual(), "tethered", kwargs, seed=7, episodes=3)
+    assert np.array_equal(law.rms, zero.rms) and np.array_equal(law.tension_max, zero.tension_max)
+    assert np.array_equal(law.anchor_tension_max, zero.anchor_tension_max)

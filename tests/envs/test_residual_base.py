@@ -116,7 +116,7 @@ def test_observe_integral_appends_the_bases_integrator(warm):
     assert np.array_equal(obs[-3:], np.zeros(3, dtype=np.float32))
     for _ in range(20):
         obs, *_ = env.step(np.zeros(3))
-    assert np.array_equal(obs[-3:], env._base.ctrl.z[0].astype(np.float32)) and np.any(obs[-3:])
+    assert np.array_equal(obs[-3:], env._base.thrust_law.ctrl.z[0].astype(np.float32)) and np.any(obs[-3:])
     # same trajectory as without it; the batched envs give the same rows
     ref = TetheredHoverEnv(**SHORT, **IFF)
     ref.reset(seed=2)

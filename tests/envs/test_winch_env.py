@@ -128,3 +128,39 @@ def test_a_config_with_a_winch_needs_the_keyword():
     with pytest.raises(Exception, match="winch"):
         TetheredHoverEnv(config={"winch": {"enabled": True}})
     TetheredHoverEnv(config={"winch": {"enabled": True}}, winch=True)
+
+
+def test_residual_drum_on_the_tension_law():
+    """``drum_base="tension"``: the drum command is the tension law on the last observation plus
+    drum_residual_scale * a[3]; the observation's previous drum action is the residual's; both
+    checkers pass; the keyword is refused without its base."""
+    import copy
+
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+    from tmav_gym.control.winch import distance_from_obs
+
+    kw = dict(winch=True, action_mode="residual", residual_base="paper+I+FF", drum_base="tension",
+              drum_residual_scale=0.5, wind="none", start_position_noise=0.0, start_velocity_noise=0.0)
+    env = TetheredHoverEnv(**kw)
+    obs, _ = env.reset(seed=4)
+    s, names = env.settings, env.obs_names
+    i_prev = names.index("previous drum action")
+    for k in range(30):
+        a = np.array([0.0, 0.0, 0.0, 0.4 if k % 10 < 5 else -0.4])
+        law = copy.deepcopy(env._base.tension_law)
+        o = obs[None].astype(np.float64)
+        _, rate = distance_from_obs(o, env._target[None], names.index("position error x (m)"),
+                                    names.index("velocity x (m/s)"))
+        expected = law.speed(o[:, names.index("drum load cell (N)")], rate)[0] + 0.5 * a[3]
+        obs, _, term, _, info = env.step(a)
+        assert not term
+        assert info["drum_command"] == pytest.approx(float(np.clip(expected, -2.0, 2.0)), rel=1e-12, abs=1e-12)
+        assert obs[i_prev] == np.float32(a[3])
+    check_env(TetheredHoverEnv(**kw), skip_render_check=True)
+    sb3_check_env(TetheredHoverEnv(**kw))
+    for bad in (dict(winch=True, action_mode="residual", drum_base="tension"),
+                dict(action_mode="residual", residual_base="paper+I+FF", drum_base="tension"),
+                dict(winch=True, drum_base="tension")):
+        with pytest.raises(Exception, match="drum_base"):
+            TetheredHoverEnv(**bad)

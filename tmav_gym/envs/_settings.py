@@ -45,6 +45,9 @@ from .wind import make_wind
 
 # What ``action_mode="residual"`` adds the action to (``residual_base``).
 RESIDUAL_BASES = ("paper", "paper+I+FF")
+# What residual mode adds a winch env's drum action to (``drum_base``): the length law (in the
+# kernels, on the true state) or the tension law (outside them, on the observation).
+DRUM_BASES = ("length", "tension")
 
 # Default standard deviations of ``sensor_noise=True`` (per observation entry).
 SENSOR_NOISE_DEFAULTS = {
@@ -166,6 +169,7 @@ class EnvParams(Section):
     termination_penalty: str | float = custom(_termination_penalty, default="auto")
     winch: bool = flag(False)  # a ground winch: a 4th action (the drum), 4 more observations
     drum_residual_scale: float = number(1.0, ge=0.0)  # m/s per unit drum action, residual mode
+    drum_base: str = choice("length", DRUM_BASES)  # what residual mode adds the drum action to
     slack_margin: float = number(0.5)  # m, the length law's cable beyond the vehicle's distance
     length_gain: float = number(2.0, gt=0.0)  # 1/s, the length law's speed per metre of length error
     start_length: str | float = custom(_start_length, default="auto")  # m, paid out at reset
@@ -180,6 +184,11 @@ class EnvParams(Section):
             raise ConfigError("True observes paper+I+FF's integrator: it needs action_mode='residual' and "
                               f"residual_base='paper+I+FF', the env has {self.action_mode!r} / {self.residual_base!r}",
                               "observe_integral")
+        if self.drum_base != "length" and not (self.winch and self.action_mode == "residual"
+                                               and self.residual_base == "paper+I+FF"):
+            raise ConfigError(f"{self.drum_base!r} is a base of the drum's residual next to paper+I+FF's: it needs "
+                              "winch=True, action_mode='residual' and residual_base='paper+I+FF', the env has "
+                              f"winch={self.winch!r}, {self.action_mode!r} / {self.residual_base!r}", "drum_base")
         floor = self.floor_height
         if self.target[2] <= floor:
             raise ConfigError(f"must be above floor_height = {floor} m (a hover there is a crash), got {self.target!r}",
@@ -212,6 +221,7 @@ class Settings:
     action_mode: str
     residual_base: str  # "paper" | "paper+I+FF" (residual mode)
     winch: bool  # a ground winch (the action's 4th entry)
+    drum_base: str  # "length" | "tension" (residual mode with a winch)
     start_length: str | float  # "auto" (the start's distance + slack_margin) or m
     start: str
     start_position_noise: np.ndarray
@@ -256,6 +266,9 @@ class Settings:
     def e_direct(self) -> np.ndarray:
         e = self.e.copy()
         e[K.E_MODE] = K.MODE_DIRECT
+        if self.drum_base == "tension":  # the drum's command too comes from outside, as a direct action
+            e[K.E_DRUM_MODE] = K.MODE_DIRECT
+            e[K.E_DRUM_SCALE] = self.cfg.winch.speed_max
         return e
 
     @property
@@ -478,6 +491,7 @@ def _settings(cfg: SimConfig, keywords: dict[str, Any]) -> Settings:
         action_mode=env.action_mode,
         residual_base=env.residual_base,
         winch=env.winch,
+        drum_base=env.drum_base,
         start_length=env.start_length,
         start=env.start,
         start_position_noise=np.array(env.start_position_noise),

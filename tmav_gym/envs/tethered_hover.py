@@ -117,8 +117,12 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     4th entry, the drum: in direct mode its speed command ``a[3] * speed_max`` (m/s, positive pays
     out; 2 m/s), in residual mode ``v_length + drum_residual_scale * a[3]`` on the length law
     ``v_length = d_dot + length_gain (|r| + slack_margin - L)`` (``tmav_gym.control.winch``) on the
-    true state. The drum's own loop limits its speed, acceleration and motor torque (``[winch]``
-    config table): a tension beyond the torque pays cable out whatever is commanded.
+    true state. With ``residual_base="paper+I+FF"`` and ``drum_base="tension"`` the drum's base is
+    the tension law instead (PI on the observed drum load cell to 2 N with the distance-rate
+    feed-forward, ``tmav_gym.control.winch.TensionController``, its integrator kept per env): a
+    zero action is ``tmav evaluate``'s ``paper+I+FF+tension`` bit for bit. The drum's own loop
+    limits its speed, acceleration and motor torque (``[winch]`` config table): a tension beyond
+    the torque pays cable out whatever is commanded.
 
     ## Observation Space
     ``Box(-high, high, (24,), float32)`` by default (SI units, world frame ``S_R`` unless marked
@@ -258,6 +262,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     | `termination_penalty`  | `"auto"`        | `"auto"` (see Rewards) or a fixed non-negative number |
     | `winch`                | `False`         | a ground winch: the drum as a 4th action, its readings observed (see Action Space) |
     | `drum_residual_scale`  | `1.0`           | m/s per unit drum action in residual mode |
+    | `drum_base`            | `"length"`      | what residual mode adds the drum action to: `"length"` (the length law on the true state) or `"tension"` (the tension law on the observed load cell; only with `residual_base="paper+I+FF"`) |
     | `slack_margin`         | `0.5`           | m, the length law's cable beyond the vehicle's distance |
     | `length_gain`          | `2.0`           | 1/s, the length law's speed per metre of length error |
     | `start_length`         | `"auto"`        | m paid out at reset: `"auto"` = the start's distance + `slack_margin` (a take-off: `length_min`), or a number |
@@ -301,9 +306,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         # residual_base="paper+I+FF": its integrator and load-cell filter, and the observation it reads
         self._base = None
         if s.base_in_python:
-            from .baseline import ObservedIntegralFeedforward
-
-            self._base = ObservedIntegralFeedforward(s, 1)
+            self._base = _residual.ResidualBase(s, 1)
         self._last_obs: np.ndarray | None = None
 
     # ---- public helpers ------------------------------------------------------------------
@@ -420,7 +423,8 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         if self._base is not None:  # the kernels run the command base + residual in direct mode
             if np.isnan(a).any():
                 raise ValueError(f"TetheredHover: action contains NaN: {action!r}")
-            a_res, a_dir = _residual.direct_actions(s, self._base, self._last_obs[None], a[None])
+            a_res, a_dir = _residual.direct_actions(s, self._base, self._last_obs[None], a[None],
+                                                      self._target[None])
             a, e, prev = a_dir[0], s.e_direct, a_dir[0]  # prev = action: the kernel's action-rate term is 0
         # one compiled call: a block of one env through ``K.step_block``, exactly as ``K.step_batch``
         # runs each block (so env i of a batch is this env bit for bit)

@@ -72,9 +72,7 @@ class HoverBatch:
         # residual_base="paper+I+FF": every env's integrator and load-cell filter, and the observations they read
         self.base = None
         if s.base_in_python:
-            from .baseline import ObservedIntegralFeedforward
-
-            self.base = ObservedIntegralFeedforward(s, N)
+            self.base = _residual.ResidualBase(s, N)
         self.last_obs = np.zeros((N, s.obs_dim), dtype=np.float32)
 
     # ---- resets ------------------------------------------------------------------------------
@@ -169,7 +167,7 @@ class HoverBatch:
         remaining = np.maximum(s.n_steps - steps1, 0)
         e, prev_a = s.e, self.prev_actions
         if self.base is not None:  # the kernels run the commands base + residual in direct mode
-            a_res, a = _residual.direct_actions(s, self.base, self.last_obs, a)
+            a_res, a = _residual.direct_actions(s, self.base, self.last_obs, a, self.targets)
             e, prev_a = s.e_direct, a  # prev = action: the kernel's action-rate term is 0
         try:
             new, a_clip, cmd, obs, rec, nodes = self.threads.run(
