@@ -356,7 +356,8 @@ def plot_episodes(episodes: dict[str, dict[str, Any]], path: str | Path, *, titl
     """A PNG of the episodes (matplotlib, Agg): the 3D scene (vehicle trails, the tether through
     its nodes at ``instants`` instants coloured by tension, anchor, target), a zoom on the trails
     around the target, and the time series overlaid per policy: position error x/y/z, eq 26 error,
-    tether tension at the vehicle, thrust magnitude."""
+    tether tension at the vehicle, thrust magnitude; with a winch episode a third column: paid-out
+    length, pay-out rate and the drum's load cell."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -373,8 +374,10 @@ def plot_episodes(episodes: dict[str, dict[str, Any]], path: str | Path, *, titl
     target = next((np.asarray(ep["target"], dtype=float).reshape(-1, 3)[0]
                    for ep in episodes.values() if ep.get("target") is not None), None)
 
+    winch = any(ep.get("paid_out_length") is not None for ep in episodes.values())
     fig = plt.figure(figsize=(16, 9), dpi=100)
-    gs = fig.add_gridspec(3, 2, hspace=0.45, wspace=0.2, left=0.565, right=0.985, top=0.91, bottom=0.07)
+    gs = fig.add_gridspec(3, 3 if winch else 2, hspace=0.45, wspace=0.25 if winch else 0.2, left=0.565, right=0.985,
+                          top=0.91, bottom=0.07)
     # 3D axes are drawn in a square; the tall scene box is zoomed to fill the column's height
     scene = fig.add_axes((0.0, 0.15, 0.22, 0.76), projection="3d")
     zoom = fig.add_axes((0.195, 0.1, 0.32, 0.8), projection="3d")
@@ -451,6 +454,10 @@ def plot_episodes(episodes: dict[str, dict[str, Any]], path: str | Path, *, titl
         ("thrust |F| (N)", lambda ep: None if ep.get("thrust_vector") is None
          else np.linalg.norm(ep["thrust_vector"], axis=1)),
     ]
+    if winch:
+        panels += [("paid-out length (m)", lambda ep: ep.get("paid_out_length")),
+                   ("pay-out rate (m/s)", lambda ep: ep.get("paid_out_rate")),
+                   ("drum load cell (N)", lambda ep: ep.get("drum_tension"))]
     for j, (label, get) in enumerate(panels):
         ax = fig.add_subplot(gs[j % 3, j // 3])
         drawn = False
@@ -465,7 +472,8 @@ def plot_episodes(episodes: dict[str, dict[str, Any]], path: str | Path, *, titl
             ax.plot(t, v, color=colors[k % len(colors)], lw=1.3, label=name)
             drawn = True
         if not drawn:
-            ax.text(0.5, 0.5, "no tether (free flight)", ha="center", va="center", transform=ax.transAxes, color="0.4")
+            why = "fixed tether (no winch)" if j >= 6 else "no tether (free flight)"
+            ax.text(0.5, 0.5, why, ha="center", va="center", transform=ax.transAxes, color="0.4")
         ax.set_title(label, fontsize=10)
         ax.grid(alpha=0.3)
         ax.tick_params(labelsize=8)

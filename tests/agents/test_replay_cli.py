@@ -163,3 +163,30 @@ def test_screenshot_without_a_viewer_is_a_clear_error(recording, tmp_path, monke
     cap = capsys.readouterr()
     assert "no screenshot" in cap.err and "Traceback" not in cap.err
     assert (tmp_path / "tethered_paper-9_seed0.rrd").is_file() and "Wrote" in cap.out
+
+
+def test_png_of_a_winch_policy_has_the_winch_panels(tmp_path, monkeypatch):
+    """``--png`` of a winch policy beside a fixed-tether one: a third column with the paid-out
+    length, the pay-out rate and the drum's load cell, drawn from the winch episode."""
+    from matplotlib.figure import Figure
+
+    panels = {}
+    save = Figure.savefig
+
+    def keep(fig, *args, **kwargs):
+        for ax in fig.axes:
+            if ax.get_title():
+                panels[ax.get_title()] = len(ax.lines)
+        return save(fig, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", keep)
+    png = tmp_path / "winch.png"
+    code = cli(["--policy", "paper+I+FF+length", "--policy", "paper+I+FF", "--seconds", "0.4", "--out", str(tmp_path),
+                "--png", str(png)])
+    assert code == 0 and png.is_file()
+    for title in ("paid-out length (m)", "pay-out rate (m/s)", "drum load cell (N)"):
+        assert panels.get(title) == 1, (title, panels)  # the winch episode's line only
+    assert panels["thrust |F| (N)"] == 2
+    panels.clear()
+    assert cli([*ARGS, "--seconds", "0.2", "--out", str(tmp_path), "--png", str(tmp_path / "fixed.png")]) == 0
+    assert "paid-out length (m)" not in panels and panels["thrust |F| (N)"] == 2
