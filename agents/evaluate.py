@@ -171,11 +171,11 @@ def summarise(rms: np.ndarray, failed: np.ndarray) -> dict:
 
 def planned_runs(policies: list[str] | None = None, configs: list[str] | None = None) -> list[tuple]:
     """The (policy, configuration) pairs to run, every policy loaded first so that a bad one is said
-    before any episode runs. ``policies`` None: both baselines and the shipped policies. A saved
+    before any episode runs. ``policies`` None: the classical laws and the shipped policies. A saved
     policy runs in the configuration it was trained for; one named in ``policies`` and asked for
     another named in ``configs`` raises ``PolicyError``. ``configs`` None: free and tethered."""
     shipped = [str(r.parent) for r in sorted(SHIPPED.glob("*/record.json"))]
-    defaults = ["paper", "paper+I+FF", *WINCH_POLICIES, *shipped]
+    defaults = ["paper", "paper+I+FF", "paper+I+FF+DOB", *WINCH_POLICIES, *shipped]
     loaded = [load_policy(s) for s in (policies if policies is not None else defaults)]
     runs = []
     for config in configs if configs is not None else ("free", "tethered"):
@@ -331,7 +331,7 @@ def cli(argv: list[str] | None = None) -> int:
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
-    ap.add_argument("--policies", nargs="+", help="paper, paper+I+FF, paper+I+FF-tuned and/or saved policy directories (default: both baselines and the shipped policies)")
+    ap.add_argument("--policies", nargs="+", help="paper, paper+I+FF, paper+I+FF-tuned, paper+I+FF+DOB, a winch policy and/or saved policy directories (default: paper, paper+I+FF, paper+I+FF+DOB, the winch policies and the shipped policies)")
     ap.add_argument("--configs", nargs="+", choices=["free", "tethered"],
                     help="default: both, each saved policy in the one it was trained for; a policy named in --policies "
                          "and trained for another configuration than one named here is refused")

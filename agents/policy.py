@@ -6,6 +6,9 @@
   (``tmav_gym.control.integral``), from the observation (load cell, position error, velocity, v_3);
 - ``paper+I+FF-tuned``: that law with the gains re-tuned on the wind-rejection task's validation
   seeds (``TUNED_IFF_GAINS``);
+- ``paper+I+FF+DOB``: paper+I+FF with a disturbance observer's feed-forward (the rest of the force
+  on the vehicle from the change of the observed velocity and the command flown:
+  ``tmav_gym.control.disturbance``); the same observation, no wind sensor;
 - a PPO policy saved by ``train_ppo.py`` (a directory with ``model.zip``, ``vecnormalize.pkl``
   and ``record.json``); one trained with ``[ppo] frame_stack = k`` sees the last k observations,
   so ``start`` begins a new stack and ``act`` needs the ``dones`` of the previous step.
@@ -36,6 +39,7 @@ POLICY_FILES = ("model.zip", "vecnormalize.pkl", "record.json")
 TUNED_IFF = "paper+I+FF-tuned"
 TUNED_IFF_GAINS = {"overshoot": 0.02, "peak_time_s": 1.4, "integral_pole_ratio": 0.25}
 TRAIN_EXTRA = "pip install 'tmav-gym[train]'"
+DOB_IFF = "paper+I+FF+DOB"
 
 
 class PolicyError(ValueError):
@@ -200,7 +204,7 @@ class PPOPolicy:
         missing = [f for f in POLICY_FILES if not (path / f).exists()]
         if missing:
             raise FileNotFoundError(f"{path}: not a saved policy (missing {', '.join(missing)}); "
-                                    "a policy is paper, paper+I+FF, paper+I+FF-tuned or a directory written by tmav train")
+                                    "a policy is paper, paper+I+FF, paper+I+FF-tuned, paper+I+FF+DOB or a directory written by tmav train")
         self.path = path
         self.record = read_record(path / "record.json")
         self.name = self.record.get("name", path.name)
@@ -261,7 +265,7 @@ def check_layout(record: dict, vec_env) -> None:
 
 
 def load_policy(spec: str):
-    """``paper``, ``paper+I+FF``, ``paper+I+FF-tuned``, a winch policy (``WINCH_POLICIES``, e.g.
+    """``paper``, ``paper+I+FF``, ``paper+I+FF-tuned``, ``paper+I+FF+DOB``, a winch policy (``WINCH_POLICIES``, e.g.
     ``paper+I+FF+tension``) or a path to a saved PPO policy directory."""
     if spec == "paper":
         return PaperPolicy()
@@ -269,6 +273,10 @@ def load_policy(spec: str):
         return IntegralFeedforwardPolicy()
     if spec == TUNED_IFF:
         return IntegralFeedforwardPolicy(TUNED_IFF, **TUNED_IFF_GAINS)
+    if spec == DOB_IFF:
+        from tmav_gym.control.disturbance import DEFAULT_TAU
+
+        return IntegralFeedforwardPolicy(DOB_IFF, disturbance_tau=DEFAULT_TAU)
     if spec in WINCH_POLICIES:
         position, law = spec.rsplit("+", 1)
         return WinchLawPolicy(position, law)

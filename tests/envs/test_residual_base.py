@@ -1,5 +1,6 @@
-"""``residual_base="paper+I+FF"``: the residual on paper+I+FF's command computed inside the env, per env,
-reset with the episode; both check_envs; a bad value refused in one line naming the choices."""
+"""``residual_base="paper+I+FF"`` (and ``"paper+I+FF+DOB"``): the residual on paper+I+FF's command computed
+inside the env, per env, reset with the episode; both check_envs; a bad value refused in one line naming
+the choices."""
 
 import pickle
 import warnings
@@ -16,10 +17,11 @@ IFF = {"action_mode": "residual", "residual_base": "paper+I+FF"}
 SHORT = {**TASKS["wind_rejection"], "episode_seconds": 1.0}
 
 
-def direct_iff_episode(seed, **kwargs):
-    """Reference: paper+I+FF from the observation, played in direct mode (as tmav evaluate's baseline)."""
+def direct_iff_episode(seed, disturbance_tau=None, **kwargs):
+    """Reference: paper+I+FF (with the disturbance observer: paper+I+FF+DOB) from the observation,
+    played in direct mode (as tmav evaluate's baseline)."""
     env = TetheredHoverEnv(**{**SHORT, **kwargs})
-    ctrl = ObservedIntegralFeedforward(env.settings, 1)
+    ctrl = ObservedIntegralFeedforward(env.settings, 1, disturbance_tau=disturbance_tau)
     obs, _ = env.reset(seed=seed)
     positions = []
     done = False
@@ -145,4 +147,35 @@ def test_check_envs(warm, env_id, tmp_path, monkeypatch):
         sb3_check_env(gym.make(env_id, **IFF).unwrapped, warn=True)
         check_env(gym.make(env_id, **IFF, observe_integral=True).unwrapped)
         sb3_check_env(gym.make(env_id, **IFF, observe_integral=True).unwrapped, warn=True)
+        check_env(gym.make(env_id, action_mode="residual", residual_base="paper+I+FF+DOB").unwrapped)
+        sb3_check_env(gym.make(env_id, action_mode="residual", residual_base="paper+I+FF+DOB").unwrapped, warn=True)
     assert not w, [str(x.message) for x in w]
+
+
+def test_zero_residual_on_the_observer_base_is_paper_iff_dob(warm):
+    """``residual_base="paper+I+FF+DOB"``: a zero action flies paper+I+FF+DOB, single and batched; the
+    observer is told the command flown (base + residual), so it does not take the residual's push
+    for a disturbance to cancel."""
+    from tmav_gym.control.disturbance import DEFAULT_TAU
+    from tmav_gym.control.saturated import saturate_thrust_vector
+
+    dob = {"action_mode": "residual", "residual_base": "paper+I+FF+DOB"}
+    seeds = [21, 22]
+    refs = [direct_iff_episode(s, disturbance_tau=DEFAULT_TAU) for s in seeds]
+    plain = direct_iff_episode(seeds[0])
+    assert not np.array_equal(refs[0][0], plain[0])  # the observer acts
+    vec = TetheredHoverSB3VecEnv(num_envs=len(seeds), **SHORT, **dob)
+    vec.seed(seeds[0])
+    vec.reset()
+    rms = np.full(len(seeds), np.nan)
+    while np.isnan(rms).any():
+        _, _, dones, infos = vec.step(np.zeros((len(seeds), 3)))
+        for i in np.flatnonzero(dones & np.isnan(rms)):
+            rms[i] = infos[i]["episode_rms_error"]
+    assert np.array_equal(rms, [info["episode_rms_error"] for _, info in refs])
+    env = TetheredHoverEnv(**SHORT, **dob)
+    env.reset(seed=seeds[0])
+    a = np.array([0.5, 0.0, 0.0])
+    _, _, _, _, info = env.step(a)
+    flown = saturate_thrust_vector(info["thrust_vector"], env.settings.c)
+    assert env._base.thrust_law.observer.thrust[0] == pytest.approx(np.linalg.norm(flown), rel=1e-12)

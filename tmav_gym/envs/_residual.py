@@ -1,4 +1,5 @@
-"""``residual_base="paper+I+FF"``: the residual added to paper+I+FF's command, computed outside the kernels.
+"""``residual_base="paper+I+FF"`` (or ``"paper+I+FF+DOB"``): the residual added to paper+I+FF's command
+(with the disturbance observer's feed-forward), computed outside the kernels.
 
 The base is :class:`~tmav_gym.envs.baseline.ObservedIntegralFeedforward` on the observation the
 env returned last (exactly what ``tmav evaluate``'s paper+I+FF baseline computes from it); the sum
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..control.disturbance import DEFAULT_TAU
 from ..control.winch import TensionController, distance_from_obs
 from . import _kernels as K
 from ._settings import Settings
@@ -28,7 +30,8 @@ class ResidualBase:
     (``tension_law``; None otherwise). ``reset(mask)`` restarts both in the envs of ``mask``."""
 
     def __init__(self, s: Settings, num_envs: int):
-        self.thrust_law = ObservedIntegralFeedforward(s, num_envs)
+        tau = DEFAULT_TAU if s.residual_base == "paper+I+FF+DOB" else None
+        self.thrust_law = ObservedIntegralFeedforward(s, num_envs, disturbance_tau=tau)
         self.tension_law = None
         if s.drum_base == "tension":
             self.tension_law = TensionController(num_envs, s.ctrl_dt, s.cfg.winch.speed_max)
@@ -56,6 +59,7 @@ def direct_actions(s: Settings, base: ResidualBase, last_obs: np.ndarray, action
     ``targets``: the (N, 3) r_d of the envs (the tension law reads the distance from the anchor)."""
     a_res = np.clip(actions, -1.0, 1.0)
     cmd = base.thrust(last_obs) + s.e[K.E_RESIDUAL_SCALE] * a_res[:, :3]
+    base.thrust_law.applied(cmd)  # what flies: the disturbance observer's thrust (paper+I+FF+DOB)
     direct = np.array([K.direct_action(t, s.c) for t in cmd])
     if base.tension_law is not None:  # the drum too in direct mode (``Settings.e_direct``)
         speed = base.drum_speed(last_obs, targets) + s.kwargs["drum_residual_scale"] * a_res[:, 3]

@@ -44,7 +44,7 @@ from . import _kernels as K
 from .wind import make_wind
 
 # What ``action_mode="residual"`` adds the action to (``residual_base``).
-RESIDUAL_BASES = ("paper", "paper+I+FF")
+RESIDUAL_BASES = ("paper", "paper+I+FF", "paper+I+FF+DOB")
 # What residual mode adds a winch env's drum action to (``drum_base``): the length law (in the
 # kernels, on the true state) or the tension law (outside them, on the observation).
 DRUM_BASES = ("length", "tension")
@@ -180,12 +180,12 @@ class EnvParams(Section):
         if self.residual_base != "paper" and self.action_mode != "residual":
             raise ConfigError(f"{self.residual_base!r} is the base of action_mode='residual'; the env has "
                               f"action_mode={self.action_mode!r}", "residual_base")
-        if self.observe_integral and self.residual_base != "paper+I+FF":
+        if self.observe_integral and not self.residual_base.startswith("paper+I+FF"):
             raise ConfigError("True observes paper+I+FF's integrator: it needs action_mode='residual' and "
                               f"residual_base='paper+I+FF', the env has {self.action_mode!r} / {self.residual_base!r}",
                               "observe_integral")
         if self.drum_base != "length" and not (self.winch and self.action_mode == "residual"
-                                               and self.residual_base == "paper+I+FF"):
+                                               and self.residual_base.startswith("paper+I+FF")):
             raise ConfigError(f"{self.drum_base!r} is a base of the drum's residual next to paper+I+FF's: it needs "
                               "winch=True, action_mode='residual' and residual_base='paper+I+FF', the env has "
                               f"winch={self.winch!r}, {self.action_mode!r} / {self.residual_base!r}", "drum_base")
@@ -219,7 +219,7 @@ class Settings:
     target_range: tuple[float, float, float] | None  # (height low, height high, radius), m
     wind_spec: Any
     action_mode: str
-    residual_base: str  # "paper" | "paper+I+FF" (residual mode)
+    residual_base: str  # "paper" | "paper+I+FF" | "paper+I+FF+DOB" (residual mode)
     winch: bool  # a ground winch (the action's 4th entry)
     drum_base: str  # "length" | "tension" (residual mode with a winch)
     start_length: str | float  # "auto" (the start's distance + slack_margin) or m

@@ -7,7 +7,9 @@ from typing import Any
 
 import numpy as np
 
+from ..control.disturbance import DisturbanceObserver
 from ..control.integral import IntegralFeedforwardController
+from ..control.saturated import saturate_thrust_vector
 from . import _kernels as K
 
 __all__ = ["BaselinePolicy", "ObservedIntegralFeedforward"]
@@ -22,12 +24,18 @@ class ObservedIntegralFeedforward:
     load-cell filter by one control step; ``reset(mask)`` restarts the envs in ``mask`` (all when
     None), as at an episode's start. It reads the position error, the velocity, the attitude
     (matrix or quaternion) and the load cell of ``settings.obs_names``. ``gains``: keywords of
-    ``IntegralFeedforwardController`` (none: the shipped paper+I+FF).
+    ``IntegralFeedforwardController`` (none: the shipped paper+I+FF). ``disturbance_tau`` (s): also
+    feed forward a disturbance observer's estimate of the rest of the force on the vehicle
+    (``tmav_gym.control.disturbance``, paper+I+FF+DOB), told the saturated command it flies; a
+    caller that flies another command tells it with ``applied``.
     """
 
-    def __init__(self, settings: Any, num_envs: int, **gains: float):
+    def __init__(self, settings: Any, num_envs: int, disturbance_tau: float | None = None, **gains: float):
         self.c = settings.c
         self.ctrl = IntegralFeedforwardController(settings.c, settings.ctrl_dt, num_envs, **gains)
+        self.observer = None
+        if disturbance_tau is not None:
+            self.observer = DisturbanceObserver(settings.c, settings.ctrl_dt, num_envs, disturbance_tau)
         names = list(settings.obs_names)
         self.i_err = names.index("position error x (m)")
         self.i_vel = names.index("velocity x (m/s)")
@@ -37,6 +45,8 @@ class ObservedIntegralFeedforward:
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         self.ctrl.reset(mask)
+        if self.observer is not None:
+            self.observer.reset(mask)
 
     def rotation(self, o: np.ndarray) -> np.ndarray:
         """(N, 3, 3) body -> world rotation matrices from float64 observations."""
@@ -54,11 +64,21 @@ class ObservedIntegralFeedforward:
         with the tether's (e.g. the wind's drag in a bound that knows the wind)."""
         o = np.asarray(obs, dtype=np.float64)
         R = self.rotation(o)
+        velocity = o[:, self.i_vel:self.i_vel + 3]
         f_world = np.einsum("nij,nj->ni", R, o[:, self.i_force:self.i_force + 3])  # the load cell reads S_B
+        if self.observer is not None:
+            f_world = f_world + self.observer.update(velocity, R, f_world)
         if extra_force is not None:
             f_world = f_world + extra_force
-        return self.ctrl.thrust_vector(o[:, self.i_err:self.i_err + 3], o[:, self.i_vel:self.i_vel + 3], f_world,
-                                       R[:, 2, 2])
+        thrust = self.ctrl.thrust_vector(o[:, self.i_err:self.i_err + 3], velocity, f_world, R[:, 2, 2])
+        if self.observer is not None:
+            self.applied(thrust)
+        return thrust
+
+    def applied(self, thrust: np.ndarray) -> None:
+        """The (N, 3) thrust commands the vehicles fly this step (saturated here), for the observer."""
+        if self.observer is not None:
+            self.observer.applied(np.array([saturate_thrust_vector(t, self.c) for t in np.asarray(thrust, dtype=np.float64)]))
 
     def actions(self, obs: np.ndarray, extra_force: np.ndarray | None = None) -> np.ndarray:
         """``thrust(obs, extra_force)`` as direct-mode actions (float64 (N, 3))."""

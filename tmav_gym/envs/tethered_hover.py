@@ -106,8 +106,12 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
       noise included), its integrator and load-cell filter kept per env and restarted at every
       reset; ``a = 0`` is that baseline's episode, bit for bit. The observation stays the same
       (the integrator is not in it; the previous-action entries and the action-rate penalty are
-      the residual's). ``baseline_action()`` and ``BaselinePolicy`` give zeros in residual mode:
-      the base, whichever it is.
+      the residual's). With ``residual_base="paper+I+FF+DOB"`` the base also feeds forward a
+      disturbance observer's estimate of the rest of the force on the vehicle (the frame's drag in
+      the wind, from the change of the observed velocity and the command flown:
+      ``tmav_gym.control.disturbance``): a zero action is ``tmav evaluate``'s ``paper+I+FF+DOB``.
+      ``baseline_action()`` and ``BaselinePolicy`` give zeros in residual mode: the base,
+      whichever it is.
 
     In both modes the final command is saturated with the paper's limits (f_min, f_max, phi_max;
     ``sim.advance``), so no policy gets more actuator than the baseline. ``info["thrust_vector"]``
@@ -240,7 +244,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     | `integrator`           | config (`"fixed"`) | `"fixed"` (one ROS2 step per 2 ms) or `"accurate"` (64 sub-steps; accuracy in docs/model.md) |
     | `action_mode`          | `"direct"`      | `"direct"` or `"residual"` (see Action Space) |
     | `residual_scale`       | `5.0`           | N per unit action in residual mode |
-    | `residual_base`        | `"paper"`       | what residual mode adds the action to: `"paper"` (the paper's law on the true state) or `"paper+I+FF"` (paper+I+FF from the observation, integrator per env; see Action Space); only with `action_mode="residual"` |
+    | `residual_base`        | `"paper"`       | what residual mode adds the action to: `"paper"` (the paper's law on the true state), `"paper+I+FF"` (paper+I+FF from the observation, integrator per env) or `"paper+I+FF+DOB"` (that with the disturbance observer; see Action Space); only with `action_mode="residual"` |
     | `target`               | `(0, 0, 10)`    | `r_d`, m |
     | `target_range`         | `None`          | `{"height": (low, high), "radius": r}` (m): a new `r_d` each episode, height uniform in the range, horizontal position uniform over the disc of radius `r` around the anchor; every point must be above `floor_height` and (tethered) within the tether's reach; `None`: always `target` (unused otherwise) |
     | `wind`                 | `"random"`      | `"random"` (amplitude U(0, 10) m/s, frequency U(0.2, 1) Hz, phase and direction U(0, 2 pi)), `"none"`, `"paper-3"`/`"paper-5"`/`"paper-7"`/`"paper-9"` (X axis, 0.5 Hz, phase 0), a number (paper case of that amplitude), a dict (`{"type": "random", "amplitude": (0, 5), "mean_speed": (0, 3)}`) or a spec object from `tmav_gym.envs.wind` |
@@ -252,7 +256,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     | `start_velocity_noise` | `0.5`           | m/s, same for the start velocity |
     | `attitude_obs`         | `"matrix"`      | `"matrix"` (rotation-matrix columns) or `"quaternion"` |
     | `observe_wind`         | `False`         | append the wind velocity at the vehicle (an anemometer) |
-    | `observe_integral`     | `False`         | append paper+I+FF's integrator state (the base's own memory, computed from earlier observations: no new sensor); only with `residual_base="paper+I+FF"` |
+    | `observe_integral`     | `False`         | append paper+I+FF's integrator state (the base's own memory, computed from earlier observations: no new sensor); only with `residual_base="paper+I+FF"` or `"paper+I+FF+DOB"` |
     | `sensor_noise`         | `None`          | `True` (defaults: `SENSOR_NOISE_DEFAULTS`), a factor on them, or a dict of per-sensor std (`position`, `velocity`, `attitude`, `angular_velocity`, `tether_force`, `wind`; others 0) |
     | `floor_height`         | `0.5`           | m, crash height |
     | `max_distance`         | `20.0`          | m, radius of the region around `r_d` |
@@ -262,7 +266,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
     | `termination_penalty`  | `"auto"`        | `"auto"` (see Rewards) or a fixed non-negative number |
     | `winch`                | `False`         | a ground winch: the drum as a 4th action, its readings observed (see Action Space) |
     | `drum_residual_scale`  | `1.0`           | m/s per unit drum action in residual mode |
-    | `drum_base`            | `"length"`      | what residual mode adds the drum action to: `"length"` (the length law on the true state) or `"tension"` (the tension law on the observed load cell; only with `residual_base="paper+I+FF"`) |
+    | `drum_base`            | `"length"`      | what residual mode adds the drum action to: `"length"` (the length law on the true state) or `"tension"` (the tension law on the observed load cell; only with `residual_base="paper+I+FF"` or `"paper+I+FF+DOB"`) |
     | `slack_margin`         | `0.5`           | m, the length law's cable beyond the vehicle's distance |
     | `length_gain`          | `2.0`           | 1/s, the length law's speed per metre of length error |
     | `start_length`         | `"auto"`        | m paid out at reset: `"auto"` = the start's distance + `slack_margin` (a take-off: `length_min`), or a number |
