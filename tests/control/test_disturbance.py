@@ -49,3 +49,15 @@ def test_the_low_pass_follows_a_step_with_its_time_constant():
         v = v + dt * np.array([[1.0, 0.0, 0.0]]) / m  # 1 N along x, unknown to it
         est = obs.update(v, R, np.zeros((1, 3)))
         assert est[0, 0] == pytest.approx(1.0 - np.exp(-k * dt / tau), rel=1e-9)
+
+
+def test_the_estimate_is_limited():
+    c = SimConfig().controller_array()
+    m, g, dt = c[C_MASS], c[C_GRAVITY], 0.02
+    obs = DisturbanceObserver(c, dt, 1, tau=0.0, limit=3.0)
+    R = np.eye(3)[None]
+    v = np.zeros((1, 3))
+    obs.update(v, R, np.zeros((1, 3)))
+    obs.applied(np.array([[0.0, 0.0, m * g]]))
+    est = obs.update(v + dt * np.array([[4.0, 0.0, 3.0]]) / m, R, np.zeros((1, 3)))  # 5 N unknown
+    assert est[0] == pytest.approx([2.4, 0.0, 1.8], rel=1e-9)

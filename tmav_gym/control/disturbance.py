@@ -14,8 +14,16 @@ constant ``tau`` and fed forward with the load cell, it cancels the wind's drag 
 bound of ``benchmarks.tethered_headroom`` does, without an anemometer. No new sensor: the estimate
 is a function of earlier observations and the controller's own commands.
 
-Tuning (validation seeds of ``TetheredTurbulence-v0``, 100 episodes, mean RMS of eq 26): tau = 0 s
-0.0229 m, 0.05 s 0.0186 m, 0.1 s 0.0194 m, 0.2 s 0.0207 m (paper+I+FF 0.0290 m); 0.05 s is the default.
+The estimate is limited to ``limit`` = 3 N (the frame's drag at about 16 m/s of relative wind):
+what the law above cannot see (the rotors clipped while the attitude loop turns the vehicle hard,
+the tilt lagging the command) reads as a force too, and fed forward unlimited it drove the
+free-flying vehicle from the default start offset into a crash in 4-7 % of the episodes.
+
+Tuning (validation seeds, 100 episodes each, mean RMS of eq 26; paper+I+FF in brackets): unlimited,
+tethered turbulence at tau = 0 / 0.05 / 0.1 / 0.2 s: 0.0229 / 0.0186 / 0.0194 / 0.0207 m (0.0290 m);
+at tau = 0.05 s, limits 3 N / 5 N / none: free recovery 0.0652 / 0.0704 / 0.2227 m with 7 % failures
+unlimited (0.0658 m), free default episodes 0.0616 / 0.0615 / 0.149 m (0.0633 m), tethered
+turbulence 0.0201 / 0.0209 / 0.0186 m (0.0290 m). Defaults: tau = 0.05 s, limit 3 N.
 """
 
 from __future__ import annotations
@@ -27,6 +35,7 @@ import numpy as np
 from ..physics.params import C_GRAVITY, C_MASS
 
 DEFAULT_TAU = 0.05  # s
+DEFAULT_LIMIT = 3.0  # N, the estimate's largest magnitude
 
 
 class DisturbanceObserver:
@@ -34,12 +43,14 @@ class DisturbanceObserver:
 
     ``update(velocity, rotation, tether_force)`` with (N, 3), (N, 3, 3) and (N, 3) arrays (the
     step's observation: world-frame velocity, body -> world rotation, tether force at the vehicle in
-    the world frame) returns the (N, 3) estimate and keeps the step's readings; ``applied(thrust)``
-    tells it the saturated thrust vectors (N, 3) the vehicles fly until the next update; ``reset(mask)``
-    restarts the envs in ``mask`` (all when None): their estimate is zero until two readings exist.
+    the world frame) returns the (N, 3) estimate (its magnitude at most ``limit``, N) and keeps the
+    step's readings; ``applied(thrust)`` tells it the saturated thrust vectors (N, 3) the vehicles
+    fly until the next update; ``reset(mask)`` restarts the envs in ``mask`` (all when None): their
+    estimate is zero until two readings exist.
     """
 
-    def __init__(self, c: np.ndarray, dt: float, num_envs: int, tau: float = DEFAULT_TAU):
+    def __init__(self, c: np.ndarray, dt: float, num_envs: int, tau: float = DEFAULT_TAU, limit: float = DEFAULT_LIMIT):
+        self.limit = float(limit)
         self.m, self.g = float(c[C_MASS]), float(c[C_GRAVITY])
         self.dt = float(dt)
         self.alpha = 1.0 if tau <= 0.0 else 1.0 - math.exp(-self.dt / tau)
@@ -64,6 +75,9 @@ class DisturbanceObserver:
         force = self.m * (v - self.v) / self.dt - thrust - 0.5 * (self.tether + ft)
         force[:, 2] += self.m * self.g
         self.estimate[on] += self.alpha * (force[on] - self.estimate[on])
+        size = np.linalg.norm(self.estimate, axis=1)
+        big = size > self.limit
+        self.estimate[big] *= (self.limit / size[big])[:, None]
         self.v, self.z_axis, self.tether = v.copy(), z_axis.copy(), ft.copy()
         self.started[:] = True
         return self.estimate
@@ -72,4 +86,4 @@ class DisturbanceObserver:
         self.thrust = np.linalg.norm(np.asarray(thrust, dtype=np.float64), axis=1)
 
 
-__all__ = ["DEFAULT_TAU", "DisturbanceObserver"]
+__all__ = ["DEFAULT_LIMIT", "DEFAULT_TAU", "DisturbanceObserver"]
