@@ -74,7 +74,8 @@ def test_the_validation_split_uses_other_seeds():
 
 
 # the shipped residuals on paper+I+FF: (directory, configuration, the task each was trained on)
-SHIPPED_IFF = [("residual_iff_tethered", "tethered", "wind_rejection"), ("residual_iff_free", "free", "turbulence")]
+SHIPPED_IFF = [("residual_iff_tethered", "tethered", "wind_rejection"), ("residual_iff_free", "free", "turbulence"),
+               ("residual_dob_tethered", "tethered", "wind_rejection")]
 
 
 @pytest.mark.parametrize("name, config, task", SHIPPED_IFF)
@@ -82,7 +83,7 @@ def test_a_shipped_residual_on_paper_iff_sees_what_paper_iff_sees(name, config, 
     policy = load_policy(str(SHIPPED / name))
     record = policy.record
     assert policy.trained_for == config and policy.frame_stack == 4
-    assert policy.env_kwargs["residual_base"] == "paper+I+FF"
+    assert policy.env_kwargs["residual_base"] == ("paper+I+FF+DOB" if "dob" in name else "paper+I+FF")
     assert not any("wind" in n for n in record["obs_names"])  # no anemometer: the targets
     # chosen on validation seeds, where it beat its base; trained within the 15-min budget's steps
     assert record["evaluations"][-1]["rms_mean"] < record["validation"]["paper_rms_mean"]
@@ -93,6 +94,6 @@ def test_a_shipped_residual_on_paper_iff_sees_what_paper_iff_sees(name, config, 
 @pytest.mark.parametrize("name, config, task", SHIPPED_IFF)
 def test_a_shipped_residual_on_paper_iff_plays_its_task_without_failures(name, config, task):
     got = play_episodes(load_policy(str(SHIPPED / name)), config, TASKS[task], TASK_SEED, 4)
-    ref = play_episodes(load_policy("paper+I+FF"), config, TASKS[task], TASK_SEED, 4)
+    ref = play_episodes(load_policy("paper+I+FF+DOB" if "dob" in name else "paper+I+FF"), config, TASKS[task], TASK_SEED, 4)
     assert not got.failed.any() and np.all(np.isfinite(got.rms))
     assert not np.array_equal(got.rms, ref.rms)  # the residual acts
