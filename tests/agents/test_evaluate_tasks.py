@@ -113,3 +113,19 @@ def test_a_zero_residual_on_the_tension_law_is_paper_iff_tension():
     zero = play_episodes(_ZeroResidual(), "tethered", kwargs, seed=7, episodes=3)
     assert np.array_equal(law.rms, zero.rms) and np.array_equal(law.tension_max, zero.tension_max)
     assert np.array_equal(law.anchor_tension_max, zero.anchor_tension_max)
+
+
+def test_the_shipped_winch_policy_drives_thrust_and_drum():
+    """The shipped residual on paper+I+FF + the tension law: a winch policy (4 actions, drum_base
+    "tension"), no wind observed, its own row ("learned") on the winch tasks, and it acts."""
+    from agents.evaluate import SHIPPED
+
+    name = str(SHIPPED / "residual_iff_winch_tension")
+    policy = load_policy(name)
+    assert policy.env_kwargs["winch"] and policy.env_kwargs["drum_base"] == "tension"
+    assert tuple(policy.record["action_shape"]) == (4,)
+    assert not any("wind" in n for n in policy.record["obs_names"])
+    rows = evaluate([name, "paper+I+FF+tension"], ["tethered"], random_episodes=2, tasks=["winch_wind_rejection"])
+    got = {r["policy"]: r for r in rows}
+    assert got["residual_iff_winch_tension"]["drum"] == "learned" and got["residual_iff_winch_tension"]["failure_rate"] == 0.0
+    assert got["residual_iff_winch_tension"]["rms_mean"] != got["paper+I+FF+tension"]["rms_mean"]
