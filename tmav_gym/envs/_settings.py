@@ -182,12 +182,13 @@ class EnvParams(Section):
                               f"action_mode={self.action_mode!r}", "residual_base")
         if self.observe_integral and not self.residual_base.startswith("paper+I+FF"):
             raise ConfigError("True observes paper+I+FF's integrator: it needs action_mode='residual' and "
-                              f"residual_base='paper+I+FF', the env has {self.action_mode!r} / {self.residual_base!r}",
+                              "residual_base='paper+I+FF' or 'paper+I+FF+DOB', the env has "
+                              f"{self.action_mode!r} / {self.residual_base!r}",
                               "observe_integral")
         if self.drum_base != "length" and not (self.winch and self.action_mode == "residual"
                                                and self.residual_base.startswith("paper+I+FF")):
             raise ConfigError(f"{self.drum_base!r} is a base of the drum's residual next to paper+I+FF's: it needs "
-                              "winch=True, action_mode='residual' and residual_base='paper+I+FF', the env has "
+                              "winch=True, action_mode='residual' and residual_base='paper+I+FF' (or '+DOB'), the env has "
                               f"winch={self.winch!r}, {self.action_mode!r} / {self.residual_base!r}", "drum_base")
         floor = self.floor_height
         if self.target[2] <= floor:
