@@ -26,8 +26,9 @@ class ObservedIntegralFeedforward:
     (matrix or quaternion) and the load cell of ``settings.obs_names``. ``gains``: keywords of
     ``IntegralFeedforwardController`` (none: the shipped paper+I+FF). ``disturbance_tau`` (s): also
     feed forward a disturbance observer's estimate of the rest of the force on the vehicle
-    (``tmav_gym.control.disturbance``, paper+I+FF+DOB), told the saturated command it flies; a
-    caller that flies another command tells it with ``applied``.
+    (``tmav_gym.control.disturbance``, paper+I+FF+DOB). ``actions`` tells the observer the command
+    flown; a caller of ``thrust`` that flies another command (a residual on top) tells it with
+    ``applied``.
     """
 
     def __init__(self, settings: Any, num_envs: int, disturbance_tau: float | None = None, **gains: float):
@@ -70,10 +71,7 @@ class ObservedIntegralFeedforward:
             f_world = f_world + self.observer.update(velocity, R, f_world)
         if extra_force is not None:
             f_world = f_world + extra_force
-        thrust = self.ctrl.thrust_vector(o[:, self.i_err:self.i_err + 3], velocity, f_world, R[:, 2, 2])
-        if self.observer is not None:
-            self.applied(thrust)
-        return thrust
+        return self.ctrl.thrust_vector(o[:, self.i_err:self.i_err + 3], velocity, f_world, R[:, 2, 2])
 
     def applied(self, thrust: np.ndarray) -> None:
         """The (N, 3) thrust commands the vehicles fly this step (saturated here), for the observer."""
@@ -81,8 +79,10 @@ class ObservedIntegralFeedforward:
             self.observer.applied(np.array([saturate_thrust_vector(t, self.c) for t in np.asarray(thrust, dtype=np.float64)]))
 
     def actions(self, obs: np.ndarray, extra_force: np.ndarray | None = None) -> np.ndarray:
-        """``thrust(obs, extra_force)`` as direct-mode actions (float64 (N, 3))."""
-        return np.array([K.direct_action(t, self.c) for t in self.thrust(obs, extra_force)])
+        """``thrust(obs, extra_force)`` as direct-mode actions (float64 (N, 3)), the command flown."""
+        thrust = self.thrust(obs, extra_force)
+        self.applied(thrust)
+        return np.array([K.direct_action(t, self.c) for t in thrust])
 
 
 class _SubEnvs:
