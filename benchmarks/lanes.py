@@ -48,7 +48,7 @@ def _rates(Y, p, winds, gusts, n, reps):
     wrench[0] = 60.0
     t = np.zeros(Y.shape[1])
     for _ in range(reps):
-        L.rates_lanes(Y, wrench, t, 0.0, p, winds, gusts, 0, n, ws.f0, ws, Y.shape[1])
+        L.rates_lanes(Y, wrench, t, 0.0, p, winds, gusts, 0, n, ws.f0, ws, Y.shape[1], None)
     return ws.f0
 
 
@@ -58,7 +58,7 @@ def _prepared(Y, p, winds, gusts, n, h):
     ws = L.lane_workspace(n, Y.shape[0], Y.shape[1])
     wrench = np.zeros((4, Y.shape[1]))
     wrench[0] = 60.0
-    L.rates_lanes(Y, wrench, np.zeros(Y.shape[1]), 0.0, p, winds, gusts, 0, n, ws.f0, ws, Y.shape[1])
+    L.rates_lanes(Y, wrench, np.zeros(Y.shape[1]), 0.0, p, winds, gusts, 0, n, ws.f0, ws, Y.shape[1], None)
     ws.active[:] = True
     ws.todo[:] = True
     return ws
@@ -68,7 +68,7 @@ def _prepared(Y, p, winds, gusts, n, h):
 def _jacobian(Y, p, ws, n, reps):
     for _ in range(reps):
         L._axial_jacobian_lanes(ws.axis, ws.length, ws.rate, Y, ws.tension, ws.active, p, n, ws.kx, ws.kv, ws.todo,
-                                Y.shape[1])
+                                Y.shape[1], None)
     return ws.kx
 
 
@@ -76,7 +76,7 @@ def _jacobian(Y, p, ws, n, reps):
 def _factorise(p, ws, n, h, reps):
     for _ in range(reps):
         L._factorise_all(ws.kx, ws.kv, tether_constants(n, p).node_mass, p[P_MASS], L.GAMMA * h, n - 1, ws.factors,
-                         ws.todo, ws.todo.shape[0])
+                         ws.todo, ws.todo.shape[0], None)
     return ws.factors
 
 
@@ -85,7 +85,7 @@ def _solve(p, ws, n, h, reps):
     for _ in range(reps):
         ws.k1[:] = ws.f0
         L._solve_all(ws.kx, ws.factors, tether_constants(n, p).node_mass, p[P_MASS], L.GAMMA * h, ws.k1, ws.sb, n,
-                     ws.todo, ws.todo.shape[0])
+                     ws.todo, ws.todo.shape[0], None)
     return ws.k1
 
 
@@ -98,7 +98,7 @@ def _step(Y, p, winds, gusts, n, h, reps):
     y = Y.copy()
     for _ in range(reps):
         y[:] = Y
-        L.ros2_lanes(y, wrench, t, h, p, winds, gusts, 0, n, ws)
+        L.ros2_lanes(y, wrench, t, h, p, winds, gusts, 0, n, ws, None)
     return y
 
 
