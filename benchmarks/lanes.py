@@ -1,7 +1,8 @@
 """Where the batched step's time goes: each part of one physics step of a block of lanes, per lane,
 on one core, and the cost of an env reset.
 
-    python -m benchmarks.lanes
+    python -m benchmarks.lanes            # about a minute after compiling
+    python -m benchmarks.lanes --quick    # fewer, shorter runs
 
 The block is 32 envs of the default env (9-node tether) after 30 control steps of random direct
 actions (``TetheredHoverVectorEnv``); every part runs ``REPEATS`` times on the same inputs and
@@ -12,6 +13,7 @@ element snaps taut), two block solves, the active-set marks and the projection.
 
 from __future__ import annotations
 
+import argparse
 import time
 
 import numba
@@ -102,17 +104,22 @@ def _step(Y, p, winds, gusts, n, h, reps):
     return y
 
 
-def _best_ns(fn, *args) -> float:
+def _best_ns(fn, *args, runs: int = RUNS) -> float:
+    """ns per lane and repeat of ``fn(*args)`` (its last argument: the repeats), the best of ``runs``."""
     fn(*args)
     best = np.inf
-    for _ in range(RUNS):
+    for _ in range(runs):
         t0 = time.perf_counter()
         fn(*args)
         best = min(best, time.perf_counter() - t0)
-    return best / REPEATS / LANES * 1e9
+    return best / args[-1] / LANES * 1e9
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="fewer, shorter runs")
+    args = ap.parse_args(argv)
+    reps, runs = (REPEATS // 10, 3) if args.quick else (REPEATS, RUNS)
     numba.set_num_threads(1)
     venv = TetheredHoverVectorEnv(num_envs=LANES)
     venv.reset(seed=0)
@@ -126,12 +133,13 @@ def main() -> None:
     CMD = np.ascontiguousarray(cmd.T)
     ws = _prepared(Y, s.p, b.winds, b.gusts, s.n, s.h)
     rows = [
-        ("attitude loop + rotor allocation", _best_ns(_attitude, Y, CMD, s.p, REPEATS)),
-        ("force evaluation (x2 per step)", _best_ns(_rates, Y, s.p, b.winds, b.gusts, s.n, REPEATS)),
-        ("axial Jacobian", _best_ns(_jacobian, Y, s.p, ws, s.n, REPEATS)),
-        ("block factorisation", _best_ns(_factorise, s.p, ws, s.n, s.h, REPEATS)),
-        ("block solve (x2 per step)", _best_ns(_solve, s.p, ws, s.n, s.h, REPEATS)),
-        ("whole ROS2 step (without the attitude loop)", _best_ns(_step, Y, s.p, b.winds, b.gusts, s.n, s.h, REPEATS)),
+        ("attitude loop + rotor allocation", _best_ns(_attitude, Y, CMD, s.p, reps, runs=runs)),
+        ("force evaluation (x2 per step)", _best_ns(_rates, Y, s.p, b.winds, b.gusts, s.n, reps, runs=runs)),
+        ("axial Jacobian", _best_ns(_jacobian, Y, s.p, ws, s.n, reps, runs=runs)),
+        ("block factorisation", _best_ns(_factorise, s.p, ws, s.n, s.h, reps, runs=runs)),
+        ("block solve (x2 per step)", _best_ns(_solve, s.p, ws, s.n, s.h, reps, runs=runs)),
+        ("whole ROS2 step (without the attitude loop)", _best_ns(_step, Y, s.p, b.winds, b.gusts, s.n, s.h, reps,
+                                                                 runs=runs)),
     ]
     print(f"block of {LANES} lanes, {s.n} nodes, one thread; ns per lane")
     for name, ns in rows:
