@@ -1,12 +1,13 @@
 """Where the batched step's time goes: each part of one physics step of a block of lanes, per lane,
 on one core, and the cost of an env reset.
 
-    python -m benchmarks.lanes            # about a minute after compiling
-    python -m benchmarks.lanes --quick    # fewer, shorter runs
+    python -m benchmarks.lanes              # about a minute after compiling
+    python -m benchmarks.lanes --lanes 1    # a block of one lane: the single env's step
+    python -m benchmarks.lanes --quick      # fewer, shorter runs
 
-The block is 32 envs of the default env (9-node tether) after 30 control steps of random direct
-actions (``TetheredHoverVectorEnv``); every part runs ``REPEATS`` times on the same inputs and
-the best of ``RUNS`` is printed, in ns per lane. A physics step is: the attitude loop and rotor
+The block is 32 envs (``--lanes``) of the default env (9-node tether) after 30 control steps of
+random direct actions (``TetheredHoverVectorEnv``); every part runs ``REPEATS`` times on the same
+inputs and the best of ``RUNS`` is printed, in ns per lane. A physics step is: the attitude loop and rotor
 allocation once, two force evaluations, one axial Jacobian and block factorisation (more when an
 element snaps taut), two block solves, the active-set marks and the projection.
 """
@@ -27,7 +28,7 @@ from tmav_gym.physics import lanes as L
 from tmav_gym.physics.params import P_MASS
 from tmav_gym.physics.tether import tether_constants
 
-LANES = 32
+LANES = 32  # a full block (``sim.BLOCK_LANES``)
 REPEATS = 500
 RUNS = 20  # the best of many short runs: the machine is shared, and other load only adds time
 
@@ -104,52 +105,55 @@ def _step(Y, p, winds, gusts, n, h, reps):
     return y
 
 
-def _best_ns(fn, *args, runs: int = RUNS) -> float:
-    """ns per lane and repeat of ``fn(*args)`` (its last argument: the repeats), the best of ``runs``."""
+def _best_ns(lanes: int, runs: int, fn, *args) -> float:
+    """ns per lane and repeat of ``fn(*args)`` on a block of ``lanes`` (its last argument: the
+    repeats), the best of ``runs``."""
     fn(*args)
     best = np.inf
     for _ in range(runs):
         t0 = time.perf_counter()
         fn(*args)
         best = min(best, time.perf_counter() - t0)
-    return best / args[-1] / LANES * 1e9
+    return best / args[-1] / lanes * 1e9
 
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="fewer, shorter runs")
+    ap.add_argument("--lanes", type=int, default=LANES, help=f"lanes of the block (default {LANES})")
     args = ap.parse_args(argv)
     reps, runs = (REPEATS // 10, 3) if args.quick else (REPEATS, RUNS)
+    lanes = args.lanes
     numba.set_num_threads(1)
-    venv = TetheredHoverVectorEnv(num_envs=LANES)
+    venv = TetheredHoverVectorEnv(num_envs=lanes)
     venv.reset(seed=0)
     rng = np.random.default_rng(0)
     for _ in range(30):
-        venv.step(rng.uniform(-1.0, 1.0, (LANES, 3)).astype(np.float32))
+        venv.step(rng.uniform(-1.0, 1.0, (lanes, 3)).astype(np.float32))
     b = venv._batch
     s = b.s
-    _, cmd = K.prepare_batch(np.zeros((LANES, 3)), b.states, b.targets, s.c, s.e)
+    _, cmd = K.prepare_batch(np.zeros((lanes, 3)), b.states, b.targets, s.c, s.e)
     Y = np.ascontiguousarray(b.states.T)
     CMD = np.ascontiguousarray(cmd.T)
     ws = _prepared(Y, s.p, b.winds, b.gusts, s.n, s.h)
     rows = [
-        ("attitude loop + rotor allocation", _best_ns(_attitude, Y, CMD, s.p, reps, runs=runs)),
-        ("force evaluation (x2 per step)", _best_ns(_rates, Y, s.p, b.winds, b.gusts, s.n, reps, runs=runs)),
-        ("axial Jacobian", _best_ns(_jacobian, Y, s.p, ws, s.n, reps, runs=runs)),
-        ("block factorisation", _best_ns(_factorise, s.p, ws, s.n, s.h, reps, runs=runs)),
-        ("block solve (x2 per step)", _best_ns(_solve, s.p, ws, s.n, s.h, reps, runs=runs)),
-        ("whole ROS2 step (without the attitude loop)", _best_ns(_step, Y, s.p, b.winds, b.gusts, s.n, s.h, reps,
-                                                                 runs=runs)),
+        ("attitude loop + rotor allocation", _best_ns(lanes, runs, _attitude, Y, CMD, s.p, reps)),
+        ("force evaluation (x2 per step)", _best_ns(lanes, runs, _rates, Y, s.p, b.winds, b.gusts, s.n, reps)),
+        ("axial Jacobian", _best_ns(lanes, runs, _jacobian, Y, s.p, ws, s.n, reps)),
+        ("block factorisation", _best_ns(lanes, runs, _factorise, s.p, ws, s.n, s.h, reps)),
+        ("block solve (x2 per step)", _best_ns(lanes, runs, _solve, s.p, ws, s.n, s.h, reps)),
+        ("whole ROS2 step (without the attitude loop)",
+         _best_ns(lanes, runs, _step, Y, s.p, b.winds, b.gusts, s.n, s.h, reps)),
     ]
-    print(f"block of {LANES} lanes, {s.n} nodes, one thread; ns per lane")
+    print(f"block of {lanes} lanes, {s.n} nodes, one thread; ns per lane")
     for name, ns in rows:
         print(f"  {name:46s} {ns:8.1f}")
-    idx = np.arange(LANES)
+    idx = np.arange(lanes)
     b.reset_envs(idx[:4])
     t0 = time.perf_counter()
     for _ in range(5):
         b.reset_envs(idx)
-    print(f"  env reset (wind, start state, static tether)  {(time.perf_counter() - t0) / (5 * LANES) * 1e6:8.1f} us")
+    print(f"  env reset (wind, start state, static tether)  {(time.perf_counter() - t0) / (5 * lanes) * 1e6:8.1f} us")
 
 
 if __name__ == "__main__":
