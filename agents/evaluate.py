@@ -249,11 +249,12 @@ def evaluate(policies: list[str] | None = None, configs: list[str] | None = None
 
 
 def print_table(results: list[dict]) -> None:
-    print(f"{'config':<9}{'task':<21}{'wind':<8}{'amp m/s':>8}  {'policy':<22}{'drum':<8}{'RMS mean (m)':>13}"
+    pw = max([22, *(len(r["policy"]) + 2 for r in results)])  # the policy column fits the longest name
+    print(f"{'config':<9}{'task':<21}{'wind':<8}{'amp m/s':>8}  {'policy':<{pw}}{'drum':<8}{'RMS mean (m)':>13}"
           f"{'95% CI':>9}{'p90':>9}{'fail':>7}{'thrust N':>10}{'sat':>7}{'T max N':>9}{'T0 max':>8}{'slack':>7}{'e_z m':>8}")
     for r in results:
         amp = "-" if r["wind_amplitude"] is None else f"{r['wind_amplitude']:g}"
-        print(f"{r['config']:<9}{r['task']:<21}{r['wind_set']:<8}{amp:>8}  {r['policy']:<22}{r['drum']:<8}"
+        print(f"{r['config']:<9}{r['task']:<21}{r['wind_set']:<8}{amp:>8}  {r['policy']:<{pw}}{r['drum']:<8}"
               f"{r['rms_mean']:>13.4f}{r['rms_ci95']:>9.4f}{r['rms_p90']:>9.4f}{100 * r['failure_rate']:>6.0f}%"
               f"{r['thrust_mean']:>10.2f}{100 * r['saturation']:>6.1f}%{r['tension_max']:>9.1f}"
               f"{r['anchor_tension_max']:>8.1f}"

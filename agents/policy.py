@@ -141,26 +141,33 @@ class IntegralFeedforwardPolicy:
 
 WINCH_LAWS = ("length", "tension")
 POSITION_LAWS = ("paper", "paper+I+FF")
-# the classical winch policies: a position law and a winch law (``tmav_gym.control.winch``)
-WINCH_POLICIES = tuple(f"{pos}+{law}" for pos in POSITION_LAWS for law in WINCH_LAWS)
+RAMP = "ramp"  # suffix: paper+I+FF tracks a set-point ramp (``tmav_gym.control.ramp``)
+# the classical winch policies: a position law and a winch law (``tmav_gym.control.winch``), and
+# paper+I+FF's with the ramp
+WINCH_POLICIES = (tuple(f"{pos}+{law}" for pos in POSITION_LAWS for law in WINCH_LAWS)
+                  + tuple(f"paper+I+FF+{law}+{RAMP}" for law in WINCH_LAWS))
 
 
 class WinchLawPolicy:
     """A position law (the paper's, on the true state as ``paper``; or paper+I+FF from the
     observation) with a classical winch law on the drum (the length law or the tension law of
     ``tmav_gym.control.winch``), playing a winch env (``winch=True``) in direct mode: the drum entry
-    is the law's speed over the drum's ``speed_max``."""
+    is the law's speed over the drum's ``speed_max``. ``ramp_speed`` (m/s; paper+I+FF only): the
+    position law tracks a reference moving from each episode's start to its target at that speed
+    (``SetpointRamp``), so that a take-off climbs no faster than the drum pays out."""
 
     env_kwargs: dict[str, Any] = {"action_mode": "direct", "attitude_obs": "matrix", "winch": True}
     trained_for = "tethered"
 
-    def __init__(self, position: str, law: str):
-        if position not in POSITION_LAWS or law not in WINCH_LAWS:
-            raise PolicyError(f"a winch policy is one of {', '.join(WINCH_POLICIES)}, got {position}+{law}")
-        self.position, self.law = position, law
-        self.name = f"{position}+{law}"
+    def __init__(self, position: str, law: str, ramp_speed: float | None = None):
+        if position not in POSITION_LAWS or law not in WINCH_LAWS or (ramp_speed is not None and position != "paper+I+FF"):
+            name = f"{position}+{law}" + ("" if ramp_speed is None else f"+{RAMP}")
+            raise PolicyError(f"a winch policy is one of {', '.join(WINCH_POLICIES)}, got {name}")
+        self.position, self.law, self.ramp_speed = position, law, ramp_speed
+        self.name = f"{position}+{law}" + ("" if ramp_speed is None else f"+{RAMP}")
 
     def start(self, vec_env) -> None:
+        from tmav_gym.control.ramp import SetpointRamp
         from tmav_gym.control.winch import TensionController
         from tmav_gym.envs.baseline import ObservedIntegralFeedforward
 
@@ -177,6 +184,8 @@ class WinchLawPolicy:
         self.margin, self.gain = s.kwargs["slack_margin"], s.kwargs["length_gain"]
         self.iff = ObservedIntegralFeedforward(s, vec_env.num_envs) if self.position == "paper+I+FF" else None
         self.tension = TensionController(vec_env.num_envs, s.ctrl_dt, w.speed_max) if self.law == "tension" else None
+        self.ramp = None if self.ramp_speed is None else SetpointRamp(vec_env.num_envs, s.ctrl_dt, self.ramp_speed)
+        self.started = False
 
     def act(self, vec_env, obs: np.ndarray, dones: np.ndarray | None = None) -> np.ndarray:
         from tmav_gym.control.winch import distance_from_obs, length_law_speed
@@ -186,7 +195,10 @@ class WinchLawPolicy:
                 if ctrl is not None:
                     ctrl.reset(dones)
         o = np.asarray(obs, dtype=np.float64)
-        thrust = vec_env.baseline_actions()[:, :3] if self.iff is None else self.iff.actions(obs)
+        if self.ramp is None:
+            thrust = vec_env.baseline_actions()[:, :3] if self.iff is None else self.iff.actions(obs)
+        else:
+            thrust = self.iff.actions(self._on_ramp(vec_env, o, dones))
         dist, rate = distance_from_obs(o, vec_env.targets, self.i_err, self.i_vel)
         if self.tension is not None:
             speed = self.tension.speed(o[:, self.i_tension], rate)
@@ -194,6 +206,22 @@ class WinchLawPolicy:
             speed = np.array([length_law_speed(d, dr, length, self.margin, self.gain, self.length_min, self.length_max)
                               for d, dr, length in zip(dist, rate, o[:, self.i_length])])
         return np.concatenate([thrust, np.clip(speed / self.speed_max, -1.0, 1.0)[:, None]], axis=1)
+
+    def _on_ramp(self, vec_env, o: np.ndarray, dones: np.ndarray | None) -> np.ndarray:
+        """The observation with the position error and velocity taken against the ramp's reference
+        (the envs whose episode starts now start their ramp where the vehicle is)."""
+        err, vel = o[:, self.i_err:self.i_err + 3], o[:, self.i_vel:self.i_vel + 3]
+        targets = np.asarray(vec_env.targets, dtype=np.float64)
+        starting = None if not self.started else dones
+        if not self.started or (dones is not None and dones.any()):
+            self.ramp.reset(starting, err + targets, targets)
+            self.started = True
+        ref_pos, ref_vel = self.ramp.reference()
+        shifted = o.copy()
+        # the reference is the target exactly once it has arrived: the law's own observation then
+        shifted[:, self.i_err:self.i_err + 3] = err + (targets - ref_pos)
+        shifted[:, self.i_vel:self.i_vel + 3] = vel - ref_vel
+        return shifted
 
 
 class PPOPolicy:
@@ -278,6 +306,9 @@ def load_policy(spec: str):
 
         return IntegralFeedforwardPolicy(DOB_IFF, disturbance_tau=DEFAULT_TAU)
     if spec in WINCH_POLICIES:
-        position, law = spec.rsplit("+", 1)
-        return WinchLawPolicy(position, law)
+        from tmav_gym.control.ramp import DEFAULT_SPEED
+
+        ramp = spec.endswith("+" + RAMP)
+        position, law = spec.removesuffix("+" + RAMP).rsplit("+", 1)
+        return WinchLawPolicy(position, law, DEFAULT_SPEED if ramp else None)
     return PPOPolicy(spec)

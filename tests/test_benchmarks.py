@@ -30,6 +30,7 @@ RUNS = [
     (["free_flight_mpc", "--episodes", "1"], "test seeds"),
     (["free_flight_tuning", "--episodes", "1"], "the paper's law"),
     (["tethered_headroom", "--episodes", "1"], "wind_rejection"),
+    (["takeoff_ramp", "--episodes", "2"], "tension"),
     (["first_run"], "warm"),
 ]
 

@@ -129,3 +129,28 @@ def test_the_shipped_winch_policy_drives_thrust_and_drum():
     got = {r["policy"]: r for r in rows}
     assert got["residual_iff_winch_tension"]["drum"] == "learned" and got["residual_iff_winch_tension"]["failure_rate"] == 0.0
     assert got["residual_iff_winch_tension"]["rms_mean"] != got["paper+I+FF+tension"]["rms_mean"]
+
+
+def test_the_ramp_leaves_an_episode_that_starts_at_its_target_alone():
+    """``+ramp``: on episodes that start at rest at the target the reference never moves, so the
+    episodes are the law's without the ramp bit for bit."""
+    kwargs = {**WINCH_TASKS["winch_wind_rejection"], "episode_seconds": 2.0}
+    for law in ("length", "tension"):
+        plain = play_episodes(load_policy(f"paper+I+FF+{law}"), "tethered", kwargs, seed=7, episodes=3)
+        ramp = play_episodes(load_policy(f"paper+I+FF+{law}+ramp"), "tethered", kwargs, seed=7, episodes=3)
+        assert np.array_equal(plain.rms, ramp.rms) and np.array_equal(plain.tension_max, ramp.tension_max)
+
+
+def test_the_ramp_climbs_slower_and_snaps_the_line_less_on_the_take_off():
+    """On the winch take-off the ramp's reference climbs at 1 m/s (``control.ramp.DEFAULT_SPEED``):
+    lower in the first seconds (a larger mean e_z below the target) and smaller tension peaks at
+    the vehicle than the law stepping to the target."""
+    from tmav_gym.control.ramp import DEFAULT_SPEED
+
+    kwargs = {**WINCH_TASKS["winch_takeoff"], "episode_seconds": 4.0}
+    plain = play_episodes(load_policy("paper+I+FF+tension"), "tethered", kwargs, seed=7, episodes=4)
+    ramp = play_episodes(load_policy("paper+I+FF+tension+ramp"), "tethered", kwargs, seed=7, episodes=4)
+    assert DEFAULT_SPEED == 1.0
+    # 4 s at 1 m/s toward 10 m: the reference's mean e_z is -8 m, and the vehicle lags it
+    assert np.all(ramp.height_error < -7.5) and np.all(plain.height_error > -5.0)
+    assert ramp.tension_max.mean() < 0.5 * plain.tension_max.mean()
