@@ -160,11 +160,11 @@ class WinchLawPolicy:
     trained_for = "tethered"
 
     def __init__(self, position: str, law: str, ramp_speed: float | None = None):
-        if position not in POSITION_LAWS or law not in WINCH_LAWS or (ramp_speed is not None and position != "paper+I+FF"):
-            name = f"{position}+{law}" + ("" if ramp_speed is None else f"+{RAMP}")
+        name = f"{position}+{law}" + ("" if ramp_speed is None else f"+{RAMP}")
+        if name not in WINCH_POLICIES:
             raise PolicyError(f"a winch policy is one of {', '.join(WINCH_POLICIES)}, got {name}")
         self.position, self.law, self.ramp_speed = position, law, ramp_speed
-        self.name = f"{position}+{law}" + ("" if ramp_speed is None else f"+{RAMP}")
+        self.name = name
 
     def start(self, vec_env) -> None:
         from tmav_gym.control.ramp import SetpointRamp

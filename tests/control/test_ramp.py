@@ -26,7 +26,8 @@ def test_reset_restarts_only_the_masked_envs():
     ramp.reset(None, np.zeros((2, 3)), np.array([[10.0, 0, 0], [0, 10.0, 0]]))
     for _ in range(3):
         ramp.reference()
-    ramp.reset(np.array([True, False]), np.array([[0.0, 0, 5.0], [9.0, 9.0, 9.0]]), np.array([[0.0, 0, 6.0], [9.0, 9.0, 9.0]]))
+    elsewhere = np.array([[0.0, 0, 5.0], [9.0, 9.0, 9.0]])
+    ramp.reset(np.array([True, False]), elsewhere, elsewhere + [[0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
     pos, vel = ramp.reference()
     np.testing.assert_allclose(pos[0], [0.0, 0.0, 5.0])
     np.testing.assert_allclose(vel[0], [0.0, 0.0, 2.0])
