@@ -205,10 +205,14 @@ def _convect_into(tl, node_pos, node_vel, DY, n, nl):
                         # a node resting on the ground slides along it: transporting it up the chord to
                         # an airborne neighbour would lift it off kinematically and drop it again (a snap)
                         ak = 0.0 if (vertical and X[np.uint64(z + l)] <= 0.0) else ak
-                        up = np.uint64(row - nl + l) if fwd else np.uint64(row + nl + l)
                         here = np.uint64(row + l)
-                        D[np.uint64(jx + l)] += ak * (X[up] - X[here])
-                        D[np.uint64(jv + l)] += ak * (V[up] - V[here])
+                        # both neighbours read, one kept: fixed addresses and a select, which vectorise
+                        # (a neighbour index chosen per lane would be a gather)
+                        below, above = np.uint64(row - nl + l), np.uint64(row + nl + l)
+                        dx = (X[below] - X[here]) if fwd else (X[above] - X[here])
+                        dv = (V[below] - V[here]) if fwd else (V[above] - V[here])
+                        D[np.uint64(jx + l)] += ak * dx
+                        D[np.uint64(jv + l)] += ak * dv
         return impl
     return lambda tl, node_pos, node_vel, DY, n, nl: None
 
@@ -232,13 +236,17 @@ def _fill_tether_lanes(tl, Y, p, n, nl):
                 tl[_at(tl, TL_HALF_WEIGHT, l)] = tc.half_weight
                 tl[_at(tl, TL_DRAG_K, l)] = tc.drag_k
                 tl[_at(tl, TL_LU_RATE, l)] = Y[r + 1, l] / (n - 1)
-            # the rows the flat loops read, over their index ranges: elements (n - 1) W, node rows 3 (n - 2) W
-            for i in range(nl, (n - 1) * nl):
-                tl[_at(tl, TL_LU, i)] = tl[_at(tl, TL_LU, i - nl)]
-                tl[_at(tl, TL_HALF_WEIGHT, i)] = tl[_at(tl, TL_HALF_WEIGHT, i - nl)]
-                tl[_at(tl, TL_DRAG_K, i)] = tl[_at(tl, TL_DRAG_K, i - nl)]
-            for i in range(nl, 3 * (n - 2) * nl):
-                tl[_at(tl, TL_NODE_MASS, i)] = tl[_at(tl, TL_NODE_MASS, i - nl)]
+            # the rows the flat loops read, over their index ranges: elements (n - 1) W, node rows 3 (n - 2) W;
+            # each copy reads the first W entries (no dependence between iterations: the loops vectorise)
+            for e in range(1, n - 1):
+                for l in range(nl):
+                    i = e * nl + l
+                    tl[_at(tl, TL_LU, i)] = tl[_at(tl, TL_LU, l)]
+                    tl[_at(tl, TL_HALF_WEIGHT, i)] = tl[_at(tl, TL_HALF_WEIGHT, l)]
+                    tl[_at(tl, TL_DRAG_K, i)] = tl[_at(tl, TL_DRAG_K, l)]
+            for j in range(1, 3 * (n - 2)):
+                for l in range(nl):
+                    tl[_at(tl, TL_NODE_MASS, j * nl + l)] = tl[_at(tl, TL_NODE_MASS, l)]
         return impl
     return lambda tl, Y, p, n, nl: None
 
