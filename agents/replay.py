@@ -3,18 +3,22 @@
     tmav replay                                   # paper's controller (+ agents/policies/residual_<config>)
     tmav replay --policy paper --policy paper+I+FF --wind paper-7 --seed 3
     tmav replay --config free --wind random --png out/replay/free.png --spawn
+    tmav replay --task winch_takeoff --policy paper+I+FF+tension --policy paper+I+FF+tension+ramp --png takeoff.png
     python agents/replay.py --policy agents/policies/residual_tethered --seconds 5
     tmav replay --policy paper --policy paper+I+FF --png docs/replay_plots.png --screenshot docs/replay.png
 
 Every policy plays the same episode (``vec.seed(seed)``: same start, same wind) in a one-env
 ``TetheredHoverSB3VecEnv`` with the env keywords the policy needs (its action mode, ...). The
+episode is the env's default one in the wind ``--wind``, or with ``--task`` one of the registered
+tasks' (its start, wind, length: what ``tmav evaluate`` plays for that policy, the fixed tether's
+version for a policy that does not drive a winch), ``--wind`` then overriding the task's wind. The
 frames are the state after reset (t = 0) and after each control step up to and including the
 first done (the terminal step's info, never the auto-reset that follows it), so an episode of
 ``n`` steps gives ``n + 1`` frames on the ``sim_time`` timeline (501 for the default 10 s).
 
 The episodes go side by side into one recording (``tmav_gym.replay.record_episodes``), entity
 subtree ``/<policy name>`` each ("paper+I+FF" becomes ``/paper_I_FF``). Headless by default: it
-writes ``out/replay/<config>_<wind>_seed<seed>.rrd`` and says how to open it; ``--spawn`` starts
+writes ``out/replay/<config>_<wind or task>_seed<seed>.rrd`` and says how to open it; ``--spawn`` starts
 the viewer where one is installed; ``--png FILE`` draws the same episodes with matplotlib (a 3D
 scene and the time series) for readers without a viewer; ``--screenshot FILE`` renders the
 recording in the real viewer, headless (``docs/replay.png``; needs a GPU or Mesa's
@@ -168,12 +172,14 @@ def _element_tension_from_nodes(nodes: np.ndarray, prev_nodes: np.ndarray | None
     return np.maximum(tether_tension(length, rate, p), 0.0)
 
 
-def play(spec: str, *, config: str = "tethered", wind: Any = "paper-9", seed: int = 0,
-         seconds: float | None = None, policy: Any = None) -> Played:
+def play(spec: str, *, config: str = "tethered", wind: Any = None, seed: int = 0,
+         seconds: float | None = None, policy: Any = None, task: str | None = None) -> Played:
     """Play one episode of policy ``spec`` (``paper``, ``paper+I+FF`` or a saved PPO directory).
 
-    Raises FileNotFoundError for a path that is not a saved policy and ValueError for bad env
-    keywords (wind, seconds) or a policy whose layout does not fit the env.
+    ``task``: a registered task's episode (``agents.evaluate.task_episode``) instead of the default
+    one; ``wind`` None: the task's wind, or ``paper-9`` without a task. Raises FileNotFoundError for
+    a path that is not a saved policy and ValueError for bad env keywords (wind, seconds), a task
+    the policy cannot play, or a policy whose layout does not fit the env.
     """
     from tmav_gym.envs import TetheredHoverSB3VecEnv
     from tmav_gym.physics.params import P_ARM
@@ -187,7 +193,10 @@ def play(spec: str, *, config: str = "tethered", wind: Any = "paper-9", seed: in
         trained = "tethered" if record.get("tethered", True) else "free"
         print(f"tmav replay: note: policy {policy.name!r} was trained {trained}, replayed {config}", file=sys.stderr)
     kwargs = dict(policy.env_kwargs)
-    kwargs.update(tethered=(config == "tethered"), wind=_parse_wind(wind))
+    kwargs.update(_task_keywords(policy, task, config))
+    kwargs["tethered"] = config == "tethered"
+    if wind is not None or task is None:
+        kwargs["wind"] = _parse_wind("paper-9" if wind is None else wind)
     if seconds is not None:
         kwargs["episode_seconds"] = float(seconds)
     vec = TetheredHoverSB3VecEnv(num_envs=1, **kwargs)
@@ -245,12 +254,38 @@ def play(spec: str, *, config: str = "tethered", wind: Any = "paper-9", seed: in
                   env_kwargs=kwargs)
 
 
-def play_all(specs: Sequence[str], *, config: str = "tethered", wind: Any = "paper-9", seed: int = 0,
-             seconds: float | None = None) -> dict[str, Played]:
+def _task_keywords(policy: Any, task: str | None, config: str) -> dict[str, Any]:
+    """The episode keywords of ``task`` for ``policy`` (none without a task)."""
+    if task is None:
+        return {}
+    from agents.evaluate import TASK_NAMES, task_episode
+    from tmav_gym import WINCH_TASKS
+
+    if task not in TASK_NAMES or task == "hover":
+        raise ValueError(f"task must be one of {', '.join(t for t in TASK_NAMES if t != 'hover')}, got {task!r}")
+    if task in WINCH_TASKS and config != "tethered":
+        raise ValueError(f"task {task!r} is a winch task: tethered only")
+    keywords = task_episode(policy, task)
+    if keywords is None:
+        why = "it drives the drum, and this task has none" if policy.env_kwargs.get("winch") else \
+            "its targets are beyond the fixed tether's reach"
+        raise ValueError(f"policy {policy.name!r} cannot play task {task!r}: {why}")
+    return dict(keywords)
+
+
+def episode_label(wind: Any, task: str | None) -> str:
+    """What the episode is, for file names and titles: the wind, the task, or both."""
+    if task is None:
+        return str("paper-9" if wind is None else wind)
+    return task if wind is None else f"{task}_{wind}"
+
+
+def play_all(specs: Sequence[str], *, config: str = "tethered", wind: Any = None, seed: int = 0,
+             seconds: float | None = None, task: str | None = None) -> dict[str, Played]:
     """:func:`play` for each spec, keyed by a unique entity name (see :func:`entity_name`)."""
     played: dict[str, Played] = {}
     for spec in specs:
-        pl = play(spec, config=config, wind=wind, seed=seed, seconds=seconds)
+        pl = play(spec, config=config, wind=wind, seed=seed, seconds=seconds, task=task)
         pl.name = entity_name(pl.name, list(played))
         played[pl.name] = pl
     return played
@@ -271,12 +306,14 @@ def output_path(out: str | Path, config: str, wind: Any, seed: int) -> Path:
     return out if out.suffix == ".rrd" else out / _default_file(config, wind, seed)
 
 
-def record(policies: Sequence[str] | None = None, *, config: str = "tethered", wind: Any = "paper-9", seed: int = 0,
+def record(policies: Sequence[str] | None = None, *, config: str = "tethered", wind: Any = None, seed: int = 0,
            out: str | Path = DEFAULT_OUT, spawn: bool = False, seconds: float | None = None,
-           png: str | Path | None = None, screenshot_png: str | Path | None = None, verbose: bool = False) -> Path:
-    """Play ``policies`` (default :func:`default_policies`) on one wind/seed and write one ``.rrd``.
+           png: str | Path | None = None, screenshot_png: str | Path | None = None, verbose: bool = False,
+           task: str | None = None) -> Path:
+    """Play ``policies`` (default :func:`default_policies`) on one wind/seed (or a ``task``'s episode,
+    :func:`play`) and write one ``.rrd``.
 
-    ``out`` is a directory (the file is ``<config>_<wind>_seed<seed>.rrd`` in it) or a path ending
+    ``out`` is a directory (the file is ``<config>_<wind or task>_seed<seed>.rrd`` in it) or a path ending
     in ``.rrd``. ``png`` also writes the matplotlib figure, ``screenshot_png`` a picture of the
     recording in the real viewer (:func:`screenshot`; ScreenshotError when it cannot render).
     Returns the ``.rrd`` path.
@@ -285,10 +322,11 @@ def record(policies: Sequence[str] | None = None, *, config: str = "tethered", w
 
     rp._import_rerun()  # fail before playing anything when rerun-sdk is missing
     specs = list(policies) if policies else default_policies(config)
-    path = output_path(out, config, wind, seed)
+    label = episode_label(wind, task)
+    path = output_path(out, config, label, seed)
 
     t0 = time.perf_counter()
-    played = play_all(specs, config=config, wind=wind, seed=seed, seconds=seconds)
+    played = play_all(specs, config=config, wind=wind, seed=seed, seconds=seconds, task=task)
     t_play = time.perf_counter() - t0
     if verbose:
         for name, pl in played.items():
@@ -296,13 +334,13 @@ def record(policies: Sequence[str] | None = None, *, config: str = "tethered", w
     t1 = time.perf_counter()
     episodes = {n: p.episode for n, p in played.items()}
     rp.record_episodes(episodes, path, spawn=spawn, tension_max=tension_scale(episodes),
-                       recording_name=f"{config}, wind {wind}, seed {seed}: {' vs '.join(played)}")
+                       recording_name=f"{config}, {label}, seed {seed}: {' vs '.join(played)}")
     t_rec = time.perf_counter() - t1
     if verbose:
         print(f"  played in {t_play:.2f} s, recorded in {t_rec:.2f} s")
     if png is not None:
         plot_episodes(episodes, png,
-                      title=f"{config}, wind {wind}, seed {seed}")
+                      title=f"{config}, {label}, seed {seed}")
     if screenshot_png is not None:
         first = next(iter(episodes.values()))
         screenshot(path, screenshot_png, target=np.asarray(first["target"]).reshape(-1, 3)[0],
@@ -672,8 +710,13 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--compare", action="append", metavar="SPEC", default=None,
                     help="more policies to play next to --policy (repeatable)")
     ap.add_argument("--config", choices=CONFIGS, default="tethered", help="tethered (default) or free flight")
-    ap.add_argument("--wind", default="paper-9",
-                    help="paper-3/5/7/9 (X wind at 0.5 Hz), random, none or an amplitude in m/s (default paper-9)")
+    ap.add_argument("--wind", default=None,
+                    help="paper-3/5/7/9 (X wind at 0.5 Hz), random, none or an amplitude in m/s (default paper-9, "
+                         "or the task's)")
+    from tmav_gym import TASKS, WINCH_TASKS
+
+    ap.add_argument("--task", default=None, choices=[*TASKS, *WINCH_TASKS],
+                    help="a registered task's episode instead of the default one (tmav evaluate's task names)")
     ap.add_argument("--seed", type=int, default=0, help="episode seed: start offset (and random wind) (default 0)")
     ap.add_argument("--seconds", type=_positive_float, default=None, metavar="S",
                     help="episode length in s (default: the env's 10 s); a multiple of 0.02")
@@ -702,12 +745,12 @@ def cli(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         path = record(specs, config=args.config, wind=args.wind, seed=args.seed, out=args.out, spawn=args.spawn,
-                      seconds=args.seconds, png=args.png, screenshot_png=args.screenshot, verbose=True)
+                      seconds=args.seconds, png=args.png, screenshot_png=args.screenshot, verbose=True, task=args.task)
     except (*USER_ERRORS, ValueError) as exc:  # not a saved policy, bad wind, layout mismatch, missing extra, ...
         print(f"tmav replay: {exc}", file=sys.stderr)
         return 2
     except ScreenshotError as exc:  # the viewer could not render the screenshot; the .rrd is written
-        out = output_path(args.out, args.config, args.wind, args.seed)
+        out = output_path(args.out, args.config, episode_label(args.wind, args.task), args.seed)
         print(f"Wrote {out}; open it with: rerun {out}")
         print(f"tmav replay: no screenshot: {exc}", file=sys.stderr)
         return 2

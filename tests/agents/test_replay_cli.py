@@ -190,3 +190,36 @@ def test_png_of_a_winch_policy_has_the_winch_panels(tmp_path, monkeypatch):
     panels.clear()
     assert cli([*ARGS, "--seconds", "0.2", "--out", str(tmp_path), "--png", str(tmp_path / "fixed.png")]) == 0
     assert "paid-out length (m)" not in panels and panels["thrust |F| (N)"] == 2
+
+
+def test_a_task_episode_is_replayed_as_tmav_evaluate_plays_it(tmp_path, capsys):
+    """``--task``: the task's episode keywords (``agents.evaluate.task_episode``) for each policy, the
+    file named after the task; a winch task's fixed-tether version for a policy without a drum."""
+    from agents.evaluate import task_episode
+    from tmav_gym import WINCH_TASKS
+
+    code = cli(["--task", "winch_takeoff", "--policy", "paper+I+FF+tension+ramp", "--policy", "paper",
+                "--seconds", "0.4", "--out", str(tmp_path)])
+    assert code == 0, capsys.readouterr().err
+    assert (tmp_path / "tethered_winch_takeoff_seed0.rrd").is_file()
+    winch = play("paper+I+FF+tension+ramp", task="winch_takeoff", seconds=0.4)
+    assert winch.env_kwargs["winch"] and winch.env_kwargs["start"] == "takeoff"
+    assert {k: winch.env_kwargs[k] for k in WINCH_TASKS["winch_takeoff"] if k != "episode_seconds"} == \
+        {k: v for k, v in task_episode(load_policy("paper+I+FF+tension+ramp"), "winch_takeoff").items()
+         if k != "episode_seconds"}
+    fixed = play("paper", task="winch_takeoff", seconds=0.4)
+    assert fixed.env_kwargs["start"] == "takeoff" and not fixed.env_kwargs.get("winch", False)
+    # a given --wind overrides the task's
+    assert play("paper", task="wind_rejection", wind="none", seconds=0.1).env_kwargs["wind"] == "none"
+    assert play("paper", task="wind_rejection", seconds=0.1).env_kwargs["wind"] != "paper-9"
+
+
+def test_a_task_a_policy_cannot_play_exits_2(tmp_path, capsys):
+    assert cli(["--task", "winch_reach", "--policy", "paper+I+FF", "--seconds", "0.1", "--out", str(tmp_path)]) == 2
+    assert "beyond the fixed tether's reach" in capsys.readouterr().err
+    assert cli(["--task", "winch_takeoff", "--config", "free", "--policy", "paper", "--seconds", "0.1",
+                "--out", str(tmp_path)]) == 2
+    assert "tethered only" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="task must be one of"):
+        play("paper", task="hover", seconds=0.1)
+    assert not list(tmp_path.glob("*.rrd"))
