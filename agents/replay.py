@@ -44,10 +44,14 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from tmav_gym import TASKS, WINCH_TASKS
+
 try:
+    from agents.evaluate import EPISODE_KEYS, TASK_NAMES, task_episode
     from agents.policy import USER_ERRORS, load_policy
 except ImportError:  # run as a script: python agents/replay.py
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from agents.evaluate import EPISODE_KEYS, TASK_NAMES, task_episode
     from agents.policy import USER_ERRORS, load_policy
 
 SHIPPED = Path(__file__).resolve().parent / "policies"
@@ -193,6 +197,8 @@ def play(spec: str, *, config: str = "tethered", wind: Any = None, seed: int = 0
         trained = "tethered" if record.get("tethered", True) else "free"
         print(f"tmav replay: note: policy {policy.name!r} was trained {trained}, replayed {config}", file=sys.stderr)
     kwargs = dict(policy.env_kwargs)
+    if task is not None:  # as tmav evaluate plays a task: the policy keeps none of its training episodes' keywords
+        kwargs = {k: v for k, v in kwargs.items() if k not in EPISODE_KEYS}
     kwargs.update(_task_keywords(policy, task, config))
     kwargs["tethered"] = config == "tethered"
     if wind is not None or task is None:
@@ -258,9 +264,6 @@ def _task_keywords(policy: Any, task: str | None, config: str) -> dict[str, Any]
     """The episode keywords of ``task`` for ``policy`` (none without a task)."""
     if task is None:
         return {}
-    from agents.evaluate import TASK_NAMES, task_episode
-    from tmav_gym import WINCH_TASKS
-
     if task not in TASK_NAMES or task == "hover":
         raise ValueError(f"task must be one of {', '.join(t for t in TASK_NAMES if t != 'hover')}, got {task!r}")
     if task in WINCH_TASKS and config != "tethered":
@@ -713,8 +716,6 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--wind", default=None,
                     help="paper-3/5/7/9 (X wind at 0.5 Hz), random, none or an amplitude in m/s (default paper-9, "
                          "or the task's)")
-    from tmav_gym import TASKS, WINCH_TASKS
-
     ap.add_argument("--task", default=None, choices=[*TASKS, *WINCH_TASKS],
                     help="a registered task's episode instead of the default one (tmav evaluate's task names)")
     ap.add_argument("--seed", type=int, default=0, help="episode seed: start offset (and random wind) (default 0)")

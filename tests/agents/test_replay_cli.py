@@ -223,3 +223,18 @@ def test_a_task_a_policy_cannot_play_exits_2(tmp_path, capsys):
     with pytest.raises(ValueError, match="task must be one of"):
         play("paper", task="hover", seconds=0.1)
     assert not list(tmp_path.glob("*.rrd"))
+
+
+def test_a_task_replaces_every_episode_keyword_of_a_trained_policy():
+    """A policy trained on one task's episodes replays another task's exactly as ``tmav evaluate``
+    plays it: none of its training episodes' keywords (target range, turbulence, ...) is kept."""
+    from agents.evaluate import EPISODE_KEYS, SHIPPED
+    from tmav_gym import TASKS
+
+    spec = str(SHIPPED / "residual_dob_tethered")
+    policy = load_policy(spec)
+    assert "turbulence" in policy.env_kwargs and "turbulence" not in TASKS["recovery"]
+    played = play(spec, task="recovery", seconds=0.1)
+    expected = {k: v for k, v in policy.env_kwargs.items() if k not in EPISODE_KEYS}
+    expected.update(TASKS["recovery"], tethered=True, episode_seconds=0.1)
+    assert played.env_kwargs == expected
