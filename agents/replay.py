@@ -47,16 +47,17 @@ import numpy as np
 from tmav_gym import TASKS, WINCH_TASKS
 
 try:
-    from agents.evaluate import EPISODE_KEYS, TASK_NAMES, task_episode
+    from agents.evaluate import EPISODE_KEYS, task_episode
     from agents.policy import USER_ERRORS, load_policy
 except ImportError:  # run as a script: python agents/replay.py
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from agents.evaluate import EPISODE_KEYS, TASK_NAMES, task_episode
+    from agents.evaluate import EPISODE_KEYS, task_episode
     from agents.policy import USER_ERRORS, load_policy
 
 SHIPPED = Path(__file__).resolve().parent / "policies"
 DEFAULT_OUT = Path("out/replay")
 CONFIGS = ("tethered", "free")
+REPLAY_TASKS = (*TASKS, *WINCH_TASKS)  # what --task names: the registered tasks' episodes
 TIMELINE = "sim_time"
 
 __all__ = [
@@ -264,8 +265,8 @@ def _task_keywords(policy: Any, task: str | None, config: str) -> dict[str, Any]
     """The episode keywords of ``task`` for ``policy`` (none without a task)."""
     if task is None:
         return {}
-    if task not in TASK_NAMES or task == "hover":
-        raise ValueError(f"task must be one of {', '.join(t for t in TASK_NAMES if t != 'hover')}, got {task!r}")
+    if task not in REPLAY_TASKS:
+        raise ValueError(f"task must be one of {', '.join(REPLAY_TASKS)}, got {task!r}")
     if task in WINCH_TASKS and config != "tethered":
         raise ValueError(f"task {task!r} is a winch task: tethered only")
     keywords = task_episode(policy, task)
@@ -716,7 +717,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--wind", default=None,
                     help="paper-3/5/7/9 (X wind at 0.5 Hz), random, none or an amplitude in m/s (default paper-9, "
                          "or the task's)")
-    ap.add_argument("--task", default=None, choices=[*TASKS, *WINCH_TASKS],
+    ap.add_argument("--task", default=None, choices=REPLAY_TASKS,
                     help="a registered task's episode instead of the default one (tmav evaluate's task names)")
     ap.add_argument("--seed", type=int, default=0, help="episode seed: start offset (and random wind) (default 0)")
     ap.add_argument("--seconds", type=_positive_float, default=None, metavar="S",
