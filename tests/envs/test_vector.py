@@ -190,3 +190,24 @@ def test_infos_feed_the_replay_buffer(warm):
         ep = buf.episode()
         assert ep["position"].shape == (11, 3) and ep["rms_error"].shape == (11,)
         assert ("tether_nodes" in ep) == (env_id == "TetheredHover-v0")
+
+
+def test_an_autoreset_s_sampling_error_is_raised_by_step_not_taken_for_a_physics_error(warm, monkeypatch):
+    """The next episodes are sampled between the step's compiled blocks; an error there must come out
+    of ``step`` as itself after the step, not inside it (where an ArithmeticError would send the step
+    to its guarded path)."""
+    venv = TetheredHoverVectorEnv(num_envs=2, episode_seconds=0.1, wind="none")
+    venv.reset(seed=0)
+    for _ in range(5):
+        venv.step(np.zeros((2, 3)))
+    b = venv._batch
+    guarded = []
+    monkeypatch.setattr(b, "_step_guarded", lambda *a: guarded.append(a))
+
+    def broken(i, s, seed=None):
+        raise ZeroDivisionError(f"sampling env {i}")
+
+    monkeypatch.setattr(b, "sample_episode", broken)
+    with pytest.raises(ZeroDivisionError, match="sampling env 0"):
+        venv.step(np.zeros((2, 3)))
+    assert not guarded

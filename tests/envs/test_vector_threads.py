@@ -145,3 +145,31 @@ def test_run_blocks_splits_like_n_blocks_and_raises_a_block_s_error_once_no_bloc
     assert len(set(ran)) == len(ran) and set(ran) <= set(blocks)
     for lo, hi in blocks:
         assert np.all(out[lo:hi] == (1 if (lo, hi) in ran else 0))
+
+
+@pytest.mark.parametrize("n_threads", [1, 2])
+def test_run_blocks_runs_one_job_after_each_block_of_the_calling_thread_and_leaves_the_rest(n_threads):
+    import threading
+
+    caller = threading.get_ident()
+    mine = []  # what the calling thread did, in order
+    blocks = []
+
+    def block(lo, hi):
+        blocks.append((lo, hi))
+        if threading.get_ident() == caller:
+            mine.append("block")
+
+    def job(k):
+        assert threading.get_ident() == caller  # Python work stays on the calling thread
+        mine.append(k)
+
+    n_env = 4 * sim.BLOCK_LANES
+    jobs = iter([lambda k=k: job(k) for k in range(100)])
+    _threads.run_blocks(block, n_env, n_threads, between=jobs)
+    assert len(blocks) == sim.n_blocks(n_env, n_threads)
+    own = mine.count("block")
+    assert own >= 1 and mine == [x for k in range(own) for x in ("block", k)]  # one job after each, in order
+    for j in jobs:  # the rest is left for the caller, in order
+        j()
+    assert mine[2 * own:] == list(range(own, 100))

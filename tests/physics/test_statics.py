@@ -292,3 +292,54 @@ def test_static_tether_is_an_equilibrium_on_a_grid_of_tops(n_nodes, ground):
         if not r < 1e-6:
             bad.append((top.tolist(), r))
     assert not bad, bad
+
+
+def _following_velocities_reference(interior, top, top_velocity, l_u, node_mass, damping, follow_time, ground):
+    """``following_velocities`` as plain numpy loops (its matrix is now built compiled)."""
+    nodes = np.vstack([np.zeros(3), np.asarray(interior, dtype=np.float64).reshape(-1, 3), top])
+    ne = nodes.shape[0] - 1
+    nf = ne - 1
+    u = np.zeros((nf, 3))
+    free = nodes[1:-1, 2] > 0.0 if ground else np.ones(nf, dtype=bool)
+    n_free = int(free.sum())
+    if n_free == 0:
+        return u
+    col = np.cumsum(free) - 1
+    d = np.diff(nodes, axis=0)
+    length = np.sqrt(np.einsum("ij,ij->i", d, d))
+    A = np.zeros((ne + 3 * n_free, 3 * n_free))
+    b = np.zeros(ne + 3 * n_free)
+    for e in np.flatnonzero(length > l_u):
+        t = math.sqrt(damping) * d[e] / length[e]
+        if e >= 1 and free[e - 1]:
+            A[e, 3 * col[e - 1]:3 * col[e - 1] + 3] -= t
+        if e < nf and free[e]:
+            A[e, 3 * col[e]:3 * col[e] + 3] += t
+        if e == ne - 1:
+            b[e] = -t @ top_velocity
+    A[ne:, :] = math.sqrt(node_mass / follow_time) * np.eye(3 * n_free)
+    u[free] = np.linalg.lstsq(A, b, rcond=None)[0].reshape(-1, 3)
+    return u
+
+
+@pytest.mark.parametrize("ground", [True, False])
+def test_following_velocities_keep_their_bits_over_hanging_taut_grounded_and_vertical_tops(ground):
+    """The start states' node velocities: the same bits as the least squares built in numpy, over
+    tops that hang, pull taut, lie partly or wholly on the ground and stand right above the anchor."""
+    n = 9
+    p = SimConfig().replace(tether={"n_nodes": n, "ground": ground}).params_array()
+    L = p[P.P_TETHER_LENGTH]
+    l_u = L / (n - 1)
+    rng = np.random.default_rng(5)
+    tops = [rng.uniform([-11, -11, 0.0], [11, 11, 11]) for _ in range(60)]
+    tops += [np.array([0.0, 0.0, 10.0]), np.array([0.0, 0.0, 10.0012]), np.array([3.0, 0.0, 0.2]),
+             np.array([9.9, 0.0, 0.05]), np.array([0.0, 0.0, 4.0])]
+    for top in tops:
+        chord = np.linalg.norm(top)
+        if chord > 0.999 * L:
+            top = top * (0.999 * L / chord)
+        interior = static_tether(top, p, n)
+        v = rng.normal(0.0, 1.0, 3)
+        args = (interior, top, v, l_u, 0.035, 650.0, 1.0, ground)
+        got, want = statics.following_velocities(*args), _following_velocities_reference(*args)
+        assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want)), top

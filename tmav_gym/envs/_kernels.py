@@ -517,10 +517,11 @@ def step(action, state, t, t1, h, n_substeps, p, c, wind, gusts, n, integrator, 
 
 
 def step_batch(actions, states, times, times1, h, n_substeps, p, c, winds, gusts, n, integrator, accurate_substeps,
-               targets, e, prev_actions, noise, noise_row, noise_std, obs_high, armed, remaining, n_threads):
+               targets, e, prev_actions, noise, noise_row, noise_std, obs_high, armed, remaining, n_threads,
+               between=None):
     """``step_block`` for N envs, the blocks of ``sim.n_blocks`` run on up to ``n_threads`` threads
-    (``_threads.run_blocks``: the compiled block releases the GIL). Arrays as in ``observe_batch``;
-    returns (new states, clipped actions, commands, obs, records, nodes)."""
+    (``_threads.run_blocks``: the compiled block releases the GIL; ``between``: its Python jobs). Arrays
+    as in ``observe_batch``; returns (new states, clipped actions, commands, obs, records, nodes)."""
     n_env = states.shape[0]
     new = np.empty_like(states)
     a = np.empty((n_env, actions.shape[1]))
@@ -531,5 +532,5 @@ def step_batch(actions, states, times, times1, h, n_substeps, p, c, winds, gusts
     drum = np.empty(n_env) if e[E_WINCH] != 0.0 else None
     run_blocks(step_block, n_env, n_threads, actions, states, times, times1, h, n_substeps, p, c, winds, gusts, n,
                integrator, accurate_substeps, targets, e, prev_actions, noise, noise_row, noise_std, obs_high, armed,
-               remaining, drum, new, a, cmd, obs, rec, nodes)
+               remaining, drum, new, a, cmd, obs, rec, nodes, between=between)
     return new, a, cmd, obs, rec, nodes

@@ -19,7 +19,7 @@ import itertools
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor, wait
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import numba
 
@@ -44,11 +44,12 @@ class ThreadChoice:
         self.mean: list[float | None] = [None, None]  # s per call: serial, parallel
         self.kept_s = 0.0  # s in the kept mode since the other was last tried
 
-    def run(self, kernel: Callable[..., Any], *args: Any, learn: bool = True) -> Any:
-        """The call in the mode that has been faster; ``learn``: timed, and now and then in the other."""
+    def run(self, kernel: Callable[..., Any], *args: Any, learn: bool = True, **kwargs: Any) -> Any:
+        """The call in the mode that has been faster; ``learn``: timed, and now and then in the other.
+        ``kwargs`` go to the kernel after the thread count."""
         threads = numba.get_num_threads()
         if threads == 1 or sim.n_blocks(self.num_envs, threads) == 1:
-            return _serial(kernel, args, threads)  # nothing for a second thread to do
+            return _serial(kernel, args, threads, kwargs)  # nothing for a second thread to do
         if threads != self.threads:
             self.threads, self.mean, self.kept_s = threads, [None, None], 0.0
         serial_s, parallel_s = self.mean
@@ -59,7 +60,7 @@ class ThreadChoice:
             if learn and self.kept_s * TRY_SHARE >= self.mean[1 - kept]:
                 mode = 1 - kept
         t0 = self.clock()
-        out = _serial(kernel, args, threads) if mode == 0 else kernel(*args, threads)
+        out = _serial(kernel, args, threads, kwargs) if mode == 0 else kernel(*args, threads, **kwargs)
         if learn:
             dt = self.clock() - t0
             m = self.mean[mode]
@@ -68,10 +69,10 @@ class ThreadChoice:
         return out
 
 
-def _serial(kernel, args, threads):
+def _serial(kernel, args, threads, kwargs):
     numba.set_num_threads(1)  # a team of one: no other thread is woken or waited for
     try:
-        return kernel(*args, 1)
+        return kernel(*args, 1, **kwargs)
     finally:
         numba.set_num_threads(threads)
 
@@ -86,28 +87,38 @@ def _threads_pool() -> ThreadPoolExecutor:
     return _pool
 
 
-def run_blocks(block: Callable[..., Any], n_env: int, n_threads: int, *args: Any) -> None:
+def run_blocks(block: Callable[..., Any], n_env: int, n_threads: int, *args: Any,
+               between: Iterator[Callable[[], None]] | None = None) -> None:
     """``block(lo, hi, *args)`` for the blocks of a batch of ``n_env`` (``sim.n_blocks``), on the calling
     thread and up to ``min(n_threads, numba.get_num_threads()) - 1`` pool threads, each taking the next
     block not yet taken. ``block`` writes disjoint rows of its outputs. An exception in a block is
-    raised here once no thread is still running one (so none writes while the caller recovers)."""
+    raised here once no thread is still running one (so none writes while the caller recovers).
+
+    ``between``: Python work (jobs that must not raise and touch none of the blocks' arrays); the
+    calling thread runs the next job after each block it takes, while the pool threads run blocks.
+    Why: a job holds the GIL, so the pool threads can only start a block while it does not; one job
+    at a time between the caller's own compiled blocks keeps that wait short. The jobs left when
+    the blocks are done stay in the iterator for the caller."""
     nb = sim.n_blocks(n_env, n_threads)
     taken = itertools.count()  # next() on it is atomic under the GIL
 
-    def take_blocks() -> None:
+    def take_blocks(jobs: Iterator[Callable[[], None]] | None) -> None:
         for bi in taken:
             if bi >= nb:
                 return
             block(bi * n_env // nb, (bi + 1) * n_env // nb, *args)
+            job = None if jobs is None else next(jobs, None)
+            if job is not None:
+                job()
 
     team = min(n_threads, numba.get_num_threads(), nb)
     if team <= 1:
-        take_blocks()
+        take_blocks(between)
         return
     pool = _threads_pool()
-    helpers = [pool.submit(take_blocks) for _ in range(team - 1)]
+    helpers = [pool.submit(take_blocks, None) for _ in range(team - 1)]
     try:
-        take_blocks()
+        take_blocks(between)
     finally:
         wait(helpers)
     for f in helpers:

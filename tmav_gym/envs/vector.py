@@ -19,7 +19,8 @@ each env's own generator, as repeated ``reset()`` calls of a single env do.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from functools import partial
+from typing import Any, Callable, Iterator, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -33,7 +34,7 @@ from ..physics.params import N_WIND, state_size
 from . import _kernels as K
 from . import _residual
 from ._info import RENDER_MODES, check_render_mode, info_row, render_fps, reset_info, step_info
-from ._settings import Settings, build_settings, sample_episode
+from ._settings import Episode, Settings, build_settings, sample_episode
 from ._threads import ThreadChoice
 from .tethered_hover import EpisodeLengthSpec, settings_for_options
 
@@ -95,11 +96,34 @@ class HoverBatch:
         """Start new episodes in envs ``idx``; returns their (obs, rec, nodes) rows."""
         idx = np.asarray(idx, dtype=np.int64).reshape(-1)
         s, _ = settings_for_options(self.s, options)
-        for j, i in enumerate(idx):
-            seed = None if seeds is None else seeds[j]
-            if seed is not None or self.rngs[i] is None:
-                self.rngs[i], self.seeds[i] = seeding.np_random(seed)
-            ep = sample_episode(self.rngs[i], s)
+        episodes = [self.sample_episode(i, s, None if seeds is None else seeds[j]) for j, i in enumerate(idx)]
+        return self.start_episodes(idx, episodes, s)
+
+    def sample_episode(self, i: int, s: Settings, seed: int | None = None) -> Episode:
+        """Env i's next episode from its generator (seeded anew with ``seed``); writes no per-env
+        array but the generator's, so it may run while a step is under way (``autoreset_jobs``)."""
+        if seed is not None or self.rngs[i] is None:
+            self.rngs[i], self.seeds[i] = seeding.np_random(seed)
+        return sample_episode(self.rngs[i], s)
+
+    def autoreset_jobs(self, idx: np.ndarray, episodes: list) -> Iterator[Callable[[], None]]:
+        """Jobs that sample envs ``idx``'s next episodes into ``episodes`` (an error is stored in its
+        place, for ``start_episodes`` to raise): for a step to run between its blocks (``step``)."""
+        def job(j: int, i: int) -> None:
+            try:
+                episodes[j] = self.sample_episode(i, self.s)
+            except Exception as err:  # raised by start_episodes, not inside the step's threads
+                episodes[j] = err
+        return (partial(job, j, int(i)) for j, i in enumerate(idx))
+
+    def start_episodes(self, idx: np.ndarray, episodes: list, s: Settings | None = None
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Envs ``idx`` begin ``episodes`` (``sample_episode``'s); returns their (obs, rec, nodes) rows."""
+        s = self.s if s is None else s
+        for err in episodes:
+            if isinstance(err, Exception):
+                raise err
+        for i, ep in zip(idx, episodes):
             self.states[i] = ep.state
             self.targets[i] = ep.target
             self.winds[i] = ep.wind
@@ -154,9 +178,10 @@ class HoverBatch:
                 out[i] = np.nan
         return out
 
-    def step(self, actions):
+    def step(self, actions, between: Iterator[Callable[[], None]] | None = None):
         """Advance all envs one control step. Returns (obs, rec, nodes, reward, terminated, truncated);
-        updates the per-env arrays (the caller resets finished envs)."""
+        updates the per-env arrays (the caller resets finished envs). ``between``: Python jobs run
+        between the compiled blocks (``_threads.run_blocks``), some perhaps left in it after."""
         s = self.s
         a = self.check_actions(actions)
         prev = self.states
@@ -173,7 +198,7 @@ class HoverBatch:
             new, a_clip, cmd, obs, rec, nodes = self.threads.run(
                 K.step_batch, a, prev, times, times1, s.h, s.n_substeps, s.p, s.c, self.winds, self.gusts, s.n,
                 s.integrator, s.accurate_substeps, self.targets, e, prev_a, self.noise, rows,
-                s.noise_std, s.obs_high, self.armed, remaining)
+                s.noise_std, s.obs_high, self.armed, remaining, between=between)
         except _PHYSICS_ERRORS:
             new, a_clip, obs, rec, nodes = self._step_guarded(a, prev, times, times1, rows, remaining, e, prev_a)
         if self.base is not None:
@@ -392,10 +417,15 @@ class TetheredHoverVectorEnv(EpisodeLengthSpec, BatchAccessors, VectorEnv):
         if not self._has_reset:
             raise gym.error.ResetNeeded("TetheredHoverVectorEnv: call reset() before step()")
         b = self._batch
-        obs, rec, nodes, reward, terminated, truncated = b.step(actions)
-        if self._autoreset.any():  # NEXT_STEP: these envs ignore their action and start anew
-            r = np.flatnonzero(self._autoreset)
-            o_r, rec_r, nodes_r = b.reset_envs(r)
+        r = np.flatnonzero(self._autoreset)  # NEXT_STEP: these envs ignore their action and start anew
+        # their episodes are sampled while the other threads run the step's blocks
+        episodes: list = [None] * r.size
+        jobs = b.autoreset_jobs(r, episodes)
+        obs, rec, nodes, reward, terminated, truncated = b.step(actions, between=jobs)
+        for job in jobs:  # those the step left
+            job()
+        if r.size:
+            o_r, rec_r, nodes_r = b.start_episodes(r, episodes)
             obs[r] = o_r
             rec[r] = rec_r
             rec[r, K.R_REW_RMS:K.R_REW_TERM + 1] = 0.0

@@ -404,13 +404,53 @@ def following_velocities(interior: np.ndarray, top: np.ndarray, top_velocity: np
     tether could only follow by whipping sideways, and there it starts stretching, as it would.
     """
     nodes = np.vstack([np.zeros(3), np.asarray(interior, dtype=np.float64).reshape(-1, 3), top])
+    d = np.diff(nodes, axis=0)
+    length = np.sqrt(np.einsum("ij,ij->i", d, d))
+    A, col, t_top = _following_system(nodes, d, length, l_u, node_mass, damping, follow_time, ground)
+    u = np.zeros((nodes.shape[0] - 2, 3))
+    if A.shape[1] == 0:  # every interior node on the ground
+        return u
+    b = np.zeros(A.shape[0])
+    if length[-1] > l_u:  # a taut top element is stretched by the vehicle's velocity
+        b[nodes.shape[0] - 2] = -t_top @ top_velocity
+    u[col >= 0] = np.linalg.lstsq(A, b, rcond=None)[0].reshape(-1, 3)
+    return u
+
+
+@njit(cache=True, error_model="numpy")
+def _following_system(nodes, d, length, l_u, node_mass, damping, follow_time, ground):
+    """The least-squares rows of ``following_velocities`` (compiled: as Python loops they were most
+    of an env reset): A (ne + 3 n_free, 3 n_free) over the free interior nodes' velocities, the
+    column block ``col`` of each interior node (-1 on the ground), and the top element's weighted
+    direction sqrt(d) t_e. ``d``, ``length``: the element vectors and lengths, computed by numpy so
+    that the start states keep their bits."""
     ne = nodes.shape[0] - 1
     nf = ne - 1
-    u = np.zeros((nf, 3))
-    free = nodes[1:-1, 2] > 0.0 if ground else np.ones(nf, dtype=bool)
-    n_free = int(free.sum())
-    if n_free == 0:
-        return u
+    col = np.full(nf, -1, dtype=np.int64)
+    n_free = 0
+    for j in range(nf):
+        if not ground or nodes[j + 1, 2] > 0.0:
+            col[j] = n_free
+            n_free += 1
+    # rows: sqrt(d) rate_e (taut elements), then sqrt(m / follow_time) u (every free coordinate)
+    A = np.zeros((ne + 3 * n_free, 3 * n_free))
+    t_top = np.zeros(3)
+    w_rate = math.sqrt(damping)
+    for e in range(ne):  # element e joins nodes e and e+1 (interior j = e-1, e)
+        if n_free == 0 or length[e] <= l_u:
+            continue
+        t = (w_rate * d[e, 0] / length[e], w_rate * d[e, 1] / length[e], w_rate * d[e, 2] / length[e])
+        for k in range(3):
+            if e >= 1 and col[e - 1] >= 0:
+                A[e, 3 * col[e - 1] + k] -= t[k]
+            if e < nf and col[e] >= 0:
+                A[e, 3 * col[e] + k] += t[k]
+            if e == ne - 1:
+                t_top[k] = t[k]
+    w_mass = math.sqrt(node_mass / follow_time)
+    for i in range(3 * n_free):
+        A[ne + i, i] = w_mass
+    return A, col, t_top
     col = np.cumsum(free) - 1  # column block of interior node j (when free)
     d = np.diff(nodes, axis=0)
     length = np.sqrt(np.einsum("ij,ij->i", d, d))
