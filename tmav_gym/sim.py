@@ -35,6 +35,7 @@ from .physics.params import (
     has_drum_rows,
     state_size,
 )
+from .physics.borrow import borrowed, keep_alive
 from .physics.statics import following_velocities, ground_coil, static_tether
 from .physics.tether import element_axial, element_end_forces, tether_constants, tether_constants_at
 from .physics.winch import drum_step_into, drum_tension, tether_lanes
@@ -291,9 +292,9 @@ def _advance_lanes(Y, CMD, T, lo, h, n_substeps, p, winds, gusts, n, integrator,
     one ROS2 step, or ``accurate_substeps`` of them with INTEGRATOR_ACCURATE). ``ws``: a
     ``lane_workspace``. Inlined into its two callers (``advance_block``, ``run_baseline``)."""
     w = Y.shape[1]
-    tl = tether_lanes(drum_cmds, n, w)
-    ATT = np.empty((10, w))
-    t_step = np.empty(w)
+    owned = (Y, CMD, T, p, winds, gusts, ws, drum_cmds, tether_lanes(drum_cmds, n, w), np.empty((10, w)), np.empty(w))
+    # the kernels below get borrowed views of these (``physics.borrow``): no reference counting per call
+    Y, CMD, T, p, winds, gusts, ws, drum_cmds, tl, ATT, t_step = borrowed(owned)
     substeps = accurate_substeps if integrator == INTEGRATOR_ACCURATE else 1
     _command_attitude_lanes(CMD, p, ATT)
     for k in range(n_substeps):
@@ -302,6 +303,7 @@ def _advance_lanes(Y, CMD, T, lo, h, n_substeps, p, winds, gusts, n, integrator,
         _attitude_wrench_lanes(Y, CMD, ATT, p, ws.wrench)
         drum_step_into(tl, drum_cmds, Y, p, n, lo, w)
         ros2_substeps(Y, ws.wrench, t_step, h, substeps, p, winds, gusts, lo, n, ws, tl)
+    keep_alive(owned)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")

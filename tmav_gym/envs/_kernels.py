@@ -19,13 +19,14 @@ from numba.extending import overload
 
 from .. import sim
 from ._threads import run_blocks
-from ..control.saturated import saturate_thrust_vector
+from ..physics.borrow import borrowed
+from ..control.saturated import _saturate3, saturate_thrust_vector
 from ..control.winch import length_law_speed
 from ..physics.params import C_F_MAX, C_F_MIN, C_PHI_MAX
 from ..physics.params import P_LENGTH_MAX, P_LENGTH_MIN, P_TETHER_LENGTH, S_OMEGA, S_POS, S_QUAT, S_VEL
 from ..physics.params import drum_row, has_drum_rows
-from ..physics.vehicle import rotation_matrix
-from ..physics.wind import wind_velocity
+from ..physics.vehicle import _rotation9
+from ..physics.wind import _wind_velocity3
 
 MODE_DIRECT = 0
 MODE_RESIDUAL = 1
@@ -80,6 +81,21 @@ R_DRUM_CMD = 42  # m/s, the drum speed command of the step (0 without a winch)
 N_REC = 43
 
 
+@njit(cache=True, forceinline=True)
+def _direct_thrust3(a0, a1, a2, c):
+    """``direct_thrust`` on scalars, as a 3-tuple (no allocation: the step's own path)."""
+    f = c[C_F_MIN] + 0.5 * (a2 + 1.0) * (c[C_F_MAX] - c[C_F_MIN])
+    h0, h1 = a0, a1
+    nh2 = h0 * h0 + h1 * h1
+    if nh2 > 1.0:
+        nh = math.sqrt(nh2)
+        h0 /= nh
+        h1 /= nh
+        nh2 = h0 * h0 + h1 * h1
+    s = math.sin(c[C_PHI_MAX])
+    return f * s * h0, f * s * h1, f * math.sqrt(max(1.0 - s * s * nh2, 0.0))
+
+
 @njit(cache=True)
 def direct_thrust(a, c):
     """Direct action map: a in [-1, 1]^3 -> thrust vector (N, world).
@@ -89,19 +105,8 @@ def direct_thrust(a, c):
     A bijection from the unit disc x [-1, 1] onto the paper's feasible set (|T| in [f_min, f_max],
     tilt <= phi_max), the same structure as eqs 21-25 (v_12 = sin(phi_max) h).
     """
-    f = c[C_F_MIN] + 0.5 * (a[2] + 1.0) * (c[C_F_MAX] - c[C_F_MIN])
-    h0, h1 = a[0], a[1]
-    nh2 = h0 * h0 + h1 * h1
-    if nh2 > 1.0:
-        nh = math.sqrt(nh2)
-        h0 /= nh
-        h1 /= nh
-        nh2 = h0 * h0 + h1 * h1
-    s = math.sin(c[C_PHI_MAX])
     out = np.empty(3)
-    out[0] = f * s * h0
-    out[1] = f * s * h1
-    out[2] = f * math.sqrt(max(1.0 - s * s * nh2, 0.0))
+    out[0], out[1], out[2] = _direct_thrust3(a[0], a[1], a[2], c)
     return out
 
 
@@ -131,9 +136,7 @@ def prepare_one(action, state, target, c, e, a_out, cmd_out):
         for k in range(3):
             cmd_out[k] = base[k] + scale * a_out[k]
     else:
-        t = direct_thrust(a_out, c)
-        for k in range(3):
-            cmd_out[k] = t[k]
+        cmd_out[0], cmd_out[1], cmd_out[2] = _direct_thrust3(a_out[0], a_out[1], a_out[2], c)
 
 
 @njit(cache=True, forceinline=True)
@@ -225,14 +228,15 @@ def readout_into(y, t, p, c, wind, gusts, n, target, cmd, rec_out, nodes_out):
     ``position_error``, ``rms_error`` (eq 26), ``tether_tension``, ``anchor_tension``,
     ``tether_force``, ``tether_nodes``, ``wind``, ``thrust_vector``, ``tilt``; with a winch
     ``paid_out_length``, ``paid_out_rate``, the ground load cell is ``anchor_tension``) into ``rec_out`` and
-    ``nodes_out``. Returns what the observation, termination and reward read: (R, tether force on
-    the vehicle (N, world), wind at the vehicle (m/s), distance to the target (m))."""
-    force = np.empty(3)
-    force[0], force[1], force[2], tension, anchor = sim.tether_readout_into(y, t, p, wind, gusts, n, nodes_out)
+    ``nodes_out``. Returns what the observation, termination and reward read: (R as a row-major
+    9-tuple, tether force on the vehicle (N, world), wind at the vehicle (m/s), distance to the
+    target (m)); tuples, not arrays: a step allocates nothing per env."""
+    f0, f1, f2, tension, anchor = sim.tether_readout_into(y, t, p, wind, gusts, n, nodes_out)
+    force = (f0, f1, f2)
     q = y[S_QUAT:S_QUAT + 4]
-    R = rotation_matrix(q)
-    air = wind_velocity(t, wind, gusts)
-    thrust = saturate_thrust_vector(cmd, c)
+    R = _rotation9(q[0], q[1], q[2], q[3])
+    air = _wind_velocity3(t, wind, gusts)
+    thrust = _saturate3(cmd[0], cmd[1], cmd[2], c)
     err2 = 0.0
     for k in range(3):
         rec_out[R_POS + k] = y[S_POS + k]
@@ -257,59 +261,61 @@ def readout_into(y, t, p, c, wind, gusts, n, target, cmd, rec_out, nodes_out):
         rec_out[R_LENGTH] = p[P_TETHER_LENGTH]
         rec_out[R_LENGTH_RATE] = 0.0
     rec_out[R_DRUM_CMD] = 0.0  # the step's command, when there is one, is the step's to record
-    rec_out[R_TILT] = math.acos(min(max(R[2, 2], -1.0), 1.0))
+    rec_out[R_TILT] = math.acos(min(max(R[8], -1.0), 1.0))
     return R, force, air, math.sqrt(err2)
+
+
+@njit(cache=True, forceinline=True)
+def _obs_value(v, noisy, noise, noise_std, high):
+    """An observation entry: sensor noise added, a non-finite value zeroed, clipped to the space.
+    Scalars only: an array passed to a helper costs a reference count at every call, inlined or not."""
+    if noisy:
+        v += noise_std * noise
+    if not math.isfinite(v):
+        v = 0.0
+    return min(max(v, -high), high)
 
 
 @njit(cache=True, forceinline=True)
 def observation_into(y, R, force, air, action, rec, noise, noise_std, obs_high, e, obs_out):
     """The observation (``obs``; its entries are ``observation_names``): position error, velocity,
     attitude, body rates, the load cell (the tether force in the body frame, R^T F), the action just
-    applied, with a winch its length, rate, ground load cell and drum action, optionally the wind; sensor noise added, non-finite entries zeroed, clipped to the space."""
+    applied, with a winch its length, rate, ground load cell and drum action, optionally the wind;
+    sensor noise added, non-finite entries zeroed, clipped to the space (``_put_obs``). R: the
+    row-major 9-tuple of ``readout_into``."""
     q = y[S_QUAT:S_QUAT + 4]
-    d = obs_out.shape[0]
-    buf = np.empty(d)
+    noisy = e[E_NOISE] != 0.0
     for k in range(3):
-        buf[k] = rec[R_ERR + k]
-        buf[3 + k] = y[S_VEL + k]
-    j = 6
-    if e[E_ATT_MATRIX] != 0.0:
-        for col in range(3):
-            for row in range(3):
-                buf[j] = R[row, col]
-                j += 1
+        obs_out[k] = _obs_value(rec[R_ERR + k], noisy, noise[k], noise_std[k], obs_high[k])
+        obs_out[3 + k] = _obs_value(y[S_VEL + k], noisy, noise[3 + k], noise_std[3 + k], obs_high[3 + k])
+    if e[E_ATT_MATRIX] != 0.0:  # R column by column; constant tuple indices (a run-time one is a branch table)
+        att = (R[0], R[3], R[6], R[1], R[4], R[7], R[2], R[5], R[8])
+        for k in range(9):
+            obs_out[6 + k] = _obs_value(att[k], noisy, noise[6 + k], noise_std[6 + k], obs_high[6 + k])
+        j = 15
     else:
         sign = -1.0 if q[0] < 0.0 else 1.0
         for k in range(4):
-            buf[j] = sign * q[k]
-            j += 1
+            obs_out[6 + k] = _obs_value(sign * q[k], noisy, noise[6 + k], noise_std[6 + k], obs_high[6 + k])
+        j = 10
     for k in range(3):
-        buf[j] = y[S_OMEGA + k]
-        j += 1
+        obs_out[j + k] = _obs_value(y[S_OMEGA + k], noisy, noise[j + k], noise_std[j + k], obs_high[j + k])
+    load_cell = (R[0] * force[0] + R[3] * force[1] + R[6] * force[2],
+                 R[1] * force[0] + R[4] * force[1] + R[7] * force[2],
+                 R[2] * force[0] + R[5] * force[1] + R[8] * force[2])
     for k in range(3):
-        buf[j] = R[0, k] * force[0] + R[1, k] * force[1] + R[2, k] * force[2]
-        j += 1
-    for k in range(3):
-        buf[j] = action[k]
-        j += 1
+        obs_out[j + 3 + k] = _obs_value(load_cell[k], noisy, noise[j + 3 + k], noise_std[j + 3 + k], obs_high[j + 3 + k])
+        obs_out[j + 6 + k] = _obs_value(action[k], noisy, noise[j + 6 + k], noise_std[j + 6 + k], obs_high[j + 6 + k])
+    j += 9
     if e[E_WINCH] != 0.0:  # the winch: paid-out length and rate, its load cell, its previous action
-        buf[j] = rec[R_LENGTH]
-        buf[j + 1] = rec[R_LENGTH_RATE]
-        buf[j + 2] = rec[R_ANCHOR]
-        buf[j + 3] = action[3]
+        obs_out[j] = _obs_value(rec[R_LENGTH], noisy, noise[j], noise_std[j], obs_high[j])
+        obs_out[j + 1] = _obs_value(rec[R_LENGTH_RATE], noisy, noise[j + 1], noise_std[j + 1], obs_high[j + 1])
+        obs_out[j + 2] = _obs_value(rec[R_ANCHOR], noisy, noise[j + 2], noise_std[j + 2], obs_high[j + 2])
+        obs_out[j + 3] = _obs_value(action[3], noisy, noise[j + 3], noise_std[j + 3], obs_high[j + 3])
         j += 4
     if e[E_OBS_WIND] != 0.0:
         for k in range(3):
-            buf[j] = air[k]
-            j += 1
-    noisy = e[E_NOISE] != 0.0
-    for k in range(d):
-        v = buf[k]
-        if noisy:
-            v += noise_std[k] * noise[k]
-        if not math.isfinite(v):
-            v = 0.0
-        obs_out[k] = min(max(v, -obs_high[k]), obs_high[k])
+            obs_out[j + k] = _obs_value(air[k], noisy, noise[j + k], noise_std[j + k], obs_high[j + k])
 
 
 @njit(cache=True, forceinline=True)
@@ -472,6 +478,12 @@ def step_block(lo, hi, actions, states, times, times1, h, n_substeps, p, c, wind
     ``observe_batch``; ``drum``: scratch (N,) for the drum speed commands with a winch, None without;
     results into rows of ``new`` (the previous state again where the result is not finite), ``a``
     (clipped actions), ``cmd``, ``obs``, ``rec``, ``nodes``."""
+    # borrowed views (``physics.borrow``; the caller holds the arrays): a row passed on per env
+    # counts no references
+    (actions, states, times, times1, p, c, winds, gusts, targets, e, prev_actions, noise, noise_row, noise_std,
+     obs_high, armed, remaining, drum, new, a, cmd, obs, rec, nodes) = borrowed(
+        (actions, states, times, times1, p, c, winds, gusts, targets, e, prev_actions, noise, noise_row, noise_std,
+         obs_high, armed, remaining, drum, new, a, cmd, obs, rec, nodes))
     for i in range(lo, hi):
         prepare_one(actions[i], states[i], targets[i], c, e, a[i], cmd[i])
         store_drum_command(drum, i, a[i], states[i], n, e, p)
