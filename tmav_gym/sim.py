@@ -35,7 +35,7 @@ from .physics.params import (
     has_drum_rows,
     state_size,
 )
-from .physics.borrow import borrowed, keep_alive
+from .physics.views import borrowed, keep_alive
 from .physics.statics import following_velocities, ground_coil, static_tether
 from .physics.tether import element_axial, element_end_forces, tether_constants, tether_constants_at
 from .physics.winch import drum_step_into, drum_tension, tether_lanes
@@ -293,7 +293,7 @@ def _advance_lanes(Y, CMD, T, lo, h, n_substeps, p, winds, gusts, n, integrator,
     ``lane_workspace``. Inlined into its two callers (``advance_block``, ``run_baseline``)."""
     w = Y.shape[1]
     owned = (Y, CMD, T, p, winds, gusts, ws, drum_cmds, tether_lanes(drum_cmds, n, w), np.empty((10, w)), np.empty(w))
-    # the kernels below get borrowed views of these (``physics.borrow``): no reference counting per call
+    # the kernels below get borrowed views of these (``physics.views``): no reference counting per call
     Y, CMD, T, p, winds, gusts, ws, drum_cmds, tl, ATT, t_step = borrowed(owned)
     substeps = accurate_substeps if integrator == INTEGRATOR_ACCURATE else 1
     _command_attitude_lanes(CMD, p, ATT)

@@ -30,6 +30,15 @@ def render_fps(ctrl_dt: float) -> float | int:
     return int(round(fps)) if abs(fps - round(fps)) < 1e-9 * fps else fps
 
 
+def _readers(rec: np.ndarray):
+    """Entry k of the record(s) as a value and as a flag (!= 0): for one env (a record (N_REC,)) Python
+    floats and bools (a numpy scalar per key cost microseconds a step), for a batch (N,) arrays."""
+    if rec.ndim == 1:
+        v = rec.tolist()
+        return v.__getitem__, lambda k: v[k] != 0.0
+    return (lambda k: rec[..., k]), (lambda k: rec[..., k] != 0.0)
+
+
 def reset_info(tethered: bool, rec: np.ndarray, nodes: np.ndarray, time: Any, target: np.ndarray,
                winch: bool = False) -> dict[str, Any]:
     """The keys of every info: the state and its readouts after a reset or a step.
@@ -40,6 +49,7 @@ def reset_info(tethered: bool, rec: np.ndarray, nodes: np.ndarray, time: Any, ta
     command; 0 at reset) and ``drum_tension`` (N, the winch's load cell: ``anchor_tension``)."""
     if not tethered:
         nodes = np.zeros(nodes.shape[:-2] + (0, 3))
+    value, flag = _readers(rec)
     info = {
         "time": time,
         "position": rec[..., K.R_POS:K.R_POS + 3],
@@ -48,23 +58,23 @@ def reset_info(tethered: bool, rec: np.ndarray, nodes: np.ndarray, time: Any, ta
         "angular_velocity": rec[..., K.R_OMEGA:K.R_OMEGA + 3],
         "target": target.copy(),
         "position_error": rec[..., K.R_ERR:K.R_ERR + 3],
-        "rms_error": rec[..., K.R_RMS],
-        "tilt": rec[..., K.R_TILT],
-        "tether_tension": rec[..., K.R_TENSION],
-        "anchor_tension": rec[..., K.R_ANCHOR],
+        "rms_error": value(K.R_RMS),
+        "tilt": value(K.R_TILT),
+        "tether_tension": value(K.R_TENSION),
+        "anchor_tension": value(K.R_ANCHOR),
         "tether_force": rec[..., K.R_FORCE:K.R_FORCE + 3],
         "tether_nodes": nodes,
         "wind": rec[..., K.R_WIND:K.R_WIND + 3],
         "thrust_vector": rec[..., K.R_THRUST:K.R_THRUST + 3],
-        "crashed": rec[..., K.R_CRASHED] != 0.0,
-        "out_of_bounds": rec[..., K.R_OUT_OF_BOUNDS] != 0.0,
-        "nonfinite": rec[..., K.R_NONFINITE] != 0.0,
+        "crashed": flag(K.R_CRASHED),
+        "out_of_bounds": flag(K.R_OUT_OF_BOUNDS),
+        "nonfinite": flag(K.R_NONFINITE),
     }
     if winch:
-        info["paid_out_length"] = rec[..., K.R_LENGTH]
-        info["paid_out_rate"] = rec[..., K.R_LENGTH_RATE]
-        info["drum_command"] = rec[..., K.R_DRUM_CMD]
-        info["drum_tension"] = rec[..., K.R_ANCHOR]
+        info["paid_out_length"] = value(K.R_LENGTH)
+        info["paid_out_rate"] = value(K.R_LENGTH_RATE)
+        info["drum_command"] = value(K.R_DRUM_CMD)
+        info["drum_tension"] = value(K.R_ANCHOR)
     return info
 
 
@@ -75,10 +85,11 @@ def step_info(tethered: bool, rec: np.ndarray, nodes: np.ndarray, time: Any, tar
     when a wrapper such as ``TimeLimit`` cuts it)."""
     info = reset_info(tethered, rec, nodes, time, target, winch)
     info["action"] = action
-    info["reward_rms"] = rec[..., K.R_REW_RMS]
-    info["reward_action_rate"] = rec[..., K.R_REW_RATE]
-    info["reward_tilt"] = rec[..., K.R_REW_TILT]
-    info["reward_termination"] = rec[..., K.R_REW_TERM]
+    value, _ = _readers(rec)
+    info["reward_rms"] = value(K.R_REW_RMS)
+    info["reward_action_rate"] = value(K.R_REW_RATE)
+    info["reward_tilt"] = value(K.R_REW_TILT)
+    info["reward_termination"] = value(K.R_REW_TERM)
     info["episode_rms_error"] = episode_rms_error
     info["episode_return"] = episode_return
     info["episode_length"] = episode_length

@@ -19,7 +19,7 @@ from numba.extending import overload
 
 from .. import sim
 from ._threads import run_blocks
-from ..physics.borrow import borrowed
+from ..physics.views import borrowed
 from ..control.saturated import _saturate3, saturate_thrust_vector
 from ..control.winch import length_law_speed
 from ..physics.params import C_F_MAX, C_F_MIN, C_PHI_MAX
@@ -478,7 +478,7 @@ def step_block(lo, hi, actions, states, times, times1, h, n_substeps, p, c, wind
     ``observe_batch``; ``drum``: scratch (N,) for the drum speed commands with a winch, None without;
     results into rows of ``new`` (the previous state again where the result is not finite), ``a``
     (clipped actions), ``cmd``, ``obs``, ``rec``, ``nodes``."""
-    # borrowed views (``physics.borrow``; the caller holds the arrays): a row passed on per env
+    # borrowed views (``physics.views``; the caller holds the arrays): a row passed on per env
     # counts no references
     (actions, states, times, times1, p, c, winds, gusts, targets, e, prev_actions, noise, noise_row, noise_std,
      obs_high, armed, remaining, drum, new, a, cmd, obs, rec, nodes) = borrowed(

@@ -67,6 +67,7 @@ from .params import (
 )
 from .tether import element_axial, element_end_forces, element_jacobian9, tether_constants
 from .vehicle import _angular_acceleration3, _frame_drag3, _quaternion_rate4
+from .views import flat_view, rows_view
 from .wind import _wind_velocity3
 from .winch import (
     TL_DRAG_K,
@@ -260,14 +261,14 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width, tl):
                 for l in range(nl):
                     air_e[k, e, l] = tmp[_T_AIR + k, l]
         drum_material_velocity_into(tl, node_pos, node_vel, nl)
-        x = node_pos.reshape(3, n * nl)
-        v = node_vel.reshape(3, n * nl)
-        u = air_e.reshape(3, ne * nl)
-        t = axis.reshape(3, ne * nl)
-        ls = length.reshape(ne * nl)
-        lr = rate.reshape(ne * nl)
-        te = tension.reshape(ne * nl)
-        ef = end_force.reshape(6, (ne + 1) * nl)
+        x = rows_view(node_pos)  # (3, n W)
+        v = rows_view(node_vel)
+        u = rows_view(air_e)  # (3, ne W)
+        t = rows_view(axis)
+        ls = flat_view(length)  # (ne W,)
+        lr = flat_view(rate)
+        te = flat_view(tension)
+        ef = rows_view(end_force)  # (6, (ne + 1) W)
         for i in range(ne * nl):
             j = i + nl
             lu = lane_value(tl, TL_LU, l_u, i)
@@ -288,8 +289,8 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width, tl):
                 for l in range(nl):
                     DY[jb + k, l] = end_force[3 + k, b, l] + end_force[k, b + 1, l]
         mi = tc.node_mass
-        Yf = Y.reshape(Y.shape[0] * nl)
-        DYf = DY.reshape(Y.shape[0] * nl)
+        Yf = flat_view(Y)
+        DYf = flat_view(DY)
         for i in range(3 * nf * nl):  # rows S_NODES.. and iv.. as one run each
             DYf[S_NODES * nl + i] = Yf[iv * nl + i]
             DYf[iv * nl + i] /= lane_value(tl, TL_NODE_MASS, mi, i)
@@ -494,8 +495,7 @@ def _factorise_all(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, width, tl):
     """``_factorise_lanes`` for every lane (``todo`` must be all True); a full block (``BLOCK_LANES``) at
     its fixed width (the same arithmetic, so the same bits)."""
     if width == BLOCK_LANES:
-        _factorise_fixed(kx.reshape(kx.size), kv.reshape(kv.size), m_node, m_vehicle, gh, nb,
-                         factors.reshape(factors.size), _WIDTH_BLOCK, tl)
+        _factorise_fixed(flat_view(kx), flat_view(kv), m_node, m_vehicle, gh, nb, flat_view(factors), _WIDTH_BLOCK, tl)
     else:
         _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, tl)
 
@@ -680,8 +680,7 @@ def _solve_all(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo, width, tl):
     """``_solve_lanes`` for every lane, K in place (``todo`` must be all True); a full block at its fixed
     width, as ``_factorise_all``."""
     if width == BLOCK_LANES:
-        _solve_fixed(kx.reshape(kx.size), factors.reshape(factors.size), m_node, m_vehicle, gh, K,
-                     sb.reshape(sb.size), n, _WIDTH_BLOCK, tl)
+        _solve_fixed(flat_view(kx), flat_view(factors), m_node, m_vehicle, gh, K, flat_view(sb), n, _WIDTH_BLOCK, tl)
     else:
         _solve_lanes(kx, factors, m_node, m_vehicle, gh, K, K, n, todo, tl)
 
@@ -728,7 +727,7 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, tl):
     # whole-state updates as one loop over m W entries (one loop per state row costs a loop set-up
     # per row, which is most of the time of a block of one lane)
     size = m * nl
-    Yf, f0f, y1f, k1f, k2f = Y.reshape(size), f0.reshape(size), y1.reshape(size), k1.reshape(size), k2.reshape(size)
+    Yf, f0f, y1f, k1f, k2f = flat_view(Y), flat_view(f0), flat_view(y1), flat_view(k1), flat_view(k2)
     for i in range(size):
         k1f[i] = f0f[i]
     # the stage solve again in the lanes whose implicit set grew at the stage (three solves at most)

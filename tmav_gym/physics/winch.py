@@ -87,6 +87,7 @@ from .params import (
     drum_row,
 )
 from .tether import element_axial, tether_constants_at
+from .views import flat_view
 
 # rows of the per-lane array ``tl`` of a winch block (``tether_lanes``)
 TL_LU = 0  # m, unstretched element length L / (n - 1)
@@ -186,9 +187,9 @@ def _convect_into(tl, node_pos, node_vel, DY, n, nl):
             iv = S_NODES + 3 * nf
             # flat views and unsigned indices: no view per row (each costs reference counting) and no
             # negative-index wrap-around, so the lane loops vectorise
-            X = node_pos.reshape(node_pos.size)
-            V = node_vel.reshape(node_vel.size)
-            D = DY.reshape(DY.size)
+            X = flat_view(node_pos)
+            V = flat_view(node_vel)
+            D = flat_view(DY)
             for b in range(nf):
                 i = b + 1  # node index from the drum
                 frac = 1.0 - i / (n - 1)

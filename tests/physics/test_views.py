@@ -1,9 +1,9 @@
-"""Borrowed views (``physics.borrow``): the same memory without reference counting."""
+"""Borrowed views (``physics.views``): the same memory without reference counting."""
 
 import numpy as np
 from numba import njit
 
-from tmav_gym.physics.borrow import borrowed, keep_alive
+from tmav_gym.physics.views import borrowed, keep_alive
 
 
 @njit(cache=False)
