@@ -5,6 +5,7 @@ on one core, and the cost of an env reset.
     python -m benchmarks.lanes --lanes 1    # a block of one lane: the single env's step
     python -m benchmarks.lanes --quick      # fewer, shorter runs
 
+The kernels get borrowed views of their arrays, as in the env's step (``tmav_gym.physics.views``).
 The block is 32 envs (``--lanes``) of the default env (9-node tether) after 30 control steps of
 random direct actions (``TetheredHoverVectorEnv``); every part runs ``REPEATS`` times on the same
 inputs and the best of ``RUNS`` is printed, in ns per lane. A physics step is: the attitude loop and rotor
@@ -27,6 +28,7 @@ from tmav_gym.envs.vector import TetheredHoverVectorEnv
 from tmav_gym.physics import lanes as L
 from tmav_gym.physics.params import P_MASS
 from tmav_gym.physics.tether import tether_constants
+from tmav_gym.physics.views import borrowed, keep_alive
 
 LANES = 32  # a full block (``sim.BLOCK_LANES``)
 REPEATS = 500
@@ -36,23 +38,26 @@ RUNS = 20  # the best of many short runs: the machine is shared, and other load 
 @njit(cache=True)
 def _attitude(Y, CMD, p, reps):
     w = Y.shape[1]
-    wrench = np.empty((4, w))
-    att = np.empty((10, w))
+    owned = (np.empty((4, w)), np.empty((10, w)))
+    wrench, att = borrowed(owned)  # as the step passes its arrays (``physics.views``)
+    Y, CMD, p = borrowed((Y, CMD, p))
     sim._command_attitude_lanes(CMD, p, att)
     for _ in range(reps):
         sim._attitude_wrench_lanes(Y, CMD, att, p, wrench)
-    return wrench
+    keep_alive(owned)
+    return owned[0]
 
 
 @njit(cache=True)
 def _rates(Y, p, winds, gusts, n, reps):
-    ws = L.lane_workspace(n, Y.shape[0], Y.shape[1])
-    wrench = np.zeros((4, Y.shape[1]))
+    owned = (L.lane_workspace(n, Y.shape[0], Y.shape[1]), np.zeros((4, Y.shape[1])), np.zeros(Y.shape[1]))
+    ws, wrench, t = borrowed(owned)
+    Y, p, winds, gusts = borrowed((Y, p, winds, gusts))
     wrench[0] = 60.0
-    t = np.zeros(Y.shape[1])
     for _ in range(reps):
         L.rates_lanes(Y, wrench, t, 0.0, p, winds, gusts, 0, n, ws.f0, ws, Y.shape[1], None)
-    return ws.f0
+    keep_alive(owned)
+    return owned[0].f0
 
 
 @njit(cache=True)
@@ -69,6 +74,7 @@ def _prepared(Y, p, winds, gusts, n, h):
 
 @njit(cache=True)
 def _jacobian(Y, p, ws, n, reps):
+    Y, p, ws = borrowed((Y, p, ws))
     for _ in range(reps):
         L._axial_jacobian_lanes(ws.axis, ws.length, ws.rate, Y, ws.tension, ws.active, p, n, ws.kx, ws.kv, ws.todo,
                                 Y.shape[1], None)
@@ -77,6 +83,7 @@ def _jacobian(Y, p, ws, n, reps):
 
 @njit(cache=True)
 def _factorise(p, ws, n, h, reps):
+    p, ws = borrowed((p, ws))
     for _ in range(reps):
         L._factorise_all(ws.kx, ws.kv, tether_constants(n, p).node_mass, p[P_MASS], L.GAMMA * h, n - 1, ws.factors,
                          ws.todo, ws.todo.shape[0], None)
@@ -85,6 +92,7 @@ def _factorise(p, ws, n, h, reps):
 
 @njit(cache=True)
 def _solve(p, ws, n, h, reps):
+    p, ws = borrowed((p, ws))
     for _ in range(reps):
         ws.k1[:] = ws.f0
         L._solve_all(ws.kx, ws.factors, tether_constants(n, p).node_mass, p[P_MASS], L.GAMMA * h, ws.k1, ws.sb, n,
@@ -94,15 +102,15 @@ def _solve(p, ws, n, h, reps):
 
 @njit(cache=True)
 def _step(Y, p, winds, gusts, n, h, reps):
-    ws = L.lane_workspace(n, Y.shape[0], Y.shape[1])
-    wrench = np.zeros((4, Y.shape[1]))
+    owned = (L.lane_workspace(n, Y.shape[0], Y.shape[1]), np.zeros((4, Y.shape[1])), np.zeros(Y.shape[1]), Y.copy())
+    ws, wrench, t, y = borrowed(owned)
+    Y, p, winds, gusts = borrowed((Y, p, winds, gusts))
     wrench[0] = 60.0
-    t = np.zeros(Y.shape[1])
-    y = Y.copy()
     for _ in range(reps):
         y[:] = Y
         L.ros2_lanes(y, wrench, t, h, p, winds, gusts, 0, n, ws, None)
-    return y
+    keep_alive(owned)
+    return owned[3]
 
 
 def _best_ns(lanes: int, runs: int, fn, *args) -> float:
