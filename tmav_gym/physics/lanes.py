@@ -30,10 +30,12 @@ idle); LLVM vectorises only a few of these loops (docs/speed.md). Lanes never in
 of a block gets the same result whatever the other lanes hold. One simulation is a block of one lane
 (``rates``, ``step_held``, and ``sim.advance``, ``sim.run_baseline``, the single env).
 
-The block factorisation and the stage solves of a full block (``BLOCK_LANES``) are compiled with
-the lane count fixed (``_factorise_fixed``, ``_solve_fixed``): LLVM then vectorises them over the
-lanes. Every other width, one lane included, runs them with a run-time lane count. These are the
-same expressions in the same order, so every width gives the same bits (a test checks it).
+The block factorisation and the stage solves of a full block (``BLOCK_LANES``) and of a block of
+one lane (the single env) are compiled with the lane count fixed (``_factorise_fixed``,
+``_solve_fixed``): LLVM then vectorises them over a full block's lanes, and drops the lane loops of
+a single lane; the force evaluation (``rates_lanes``) is compiled for one lane too. Every other
+width runs them with a run-time lane count. These are the same expressions in the same order, so
+every width gives the same bits (a test checks it).
 
 The small helpers here and in ``tether``, ``vehicle``, ``wind`` and ``control`` are
 ``forceinline=True``: numba types each once, LLVM inlines it at every call. numba's own
@@ -51,7 +53,8 @@ import math
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from .params import (
     FASTMATH,
@@ -93,6 +96,19 @@ GAMMA = 1.0 + 1.0 / math.sqrt(2.0)  # ROS2's gamma (L-stable choice)
 # lane loop differ by constants and LLVM vectorises it without run-time alias checks.
 BLOCK_LANES = 32
 _WIDTH_BLOCK = (0,) * BLOCK_LANES
+_WIDTH_ONE = (0,)  # a block of one lane (the single env): its lane loops vanish
+
+
+def lane_count(width):
+    """The lane count of ``width``: a run-time int, or the length of a tuple (a compile-time constant)."""
+    raise NotImplementedError  # compiled only (numba overload)
+
+
+@overload(lane_count, jit_options=dict(cache=True, fastmath=FASTMATH, error_model="numpy"))
+def _lane_count(width):
+    if isinstance(width, types.BaseTuple):
+        return lambda width: len(width)
+    return lambda width: width
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
@@ -214,7 +230,7 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width, tl):
     quantities (``physics.winch``; filled here from Y's drum rows), None without a winch."""
     axis, length, rate, tension, tmp = ws.axis, ws.length, ws.rate, ws.tension, ws.tmp
     end_force, node_pos, node_vel, air_e = ws.end_force, ws.node_pos, ws.node_vel, ws.air
-    nl = width
+    nl = lane_count(width)
     m_v = p[P_MASS]
     g = p[P_GRAVITY]
     for l in range(nl):  # libm sin: a scalar loop of its own
@@ -492,10 +508,12 @@ def _factorise_fixed(kx, kv, m_node, m_vehicle, gh, nb, factors, width, tl):
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _factorise_all(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, width, tl):
-    """``_factorise_lanes`` for every lane (``todo`` must be all True); a full block (``BLOCK_LANES``) at
-    its fixed width (the same arithmetic, so the same bits)."""
+    """``_factorise_lanes`` for every lane (``todo`` must be all True); a full block (``BLOCK_LANES``) and a
+    block of one lane at their fixed widths (the same arithmetic, so the same bits)."""
     if width == BLOCK_LANES:
         _factorise_fixed(flat_view(kx), flat_view(kv), m_node, m_vehicle, gh, nb, flat_view(factors), _WIDTH_BLOCK, tl)
+    elif width == 1:
+        _factorise_fixed(flat_view(kx), flat_view(kv), m_node, m_vehicle, gh, nb, flat_view(factors), _WIDTH_ONE, tl)
     else:
         _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, tl)
 
@@ -677,32 +695,44 @@ def _solve_fixed(kx, factors, m_node, m_vehicle, gh, K, sb, n, width, tl):
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _solve_all(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo, width, tl):
-    """``_solve_lanes`` for every lane, K in place (``todo`` must be all True); a full block at its fixed
-    width, as ``_factorise_all``."""
+    """``_solve_lanes`` for every lane, K in place (``todo`` must be all True); a full block and a block of
+    one lane at their fixed widths, as ``_factorise_all``."""
     if width == BLOCK_LANES:
         _solve_fixed(flat_view(kx), flat_view(factors), m_node, m_vehicle, gh, K, flat_view(sb), n, _WIDTH_BLOCK, tl)
+    elif width == 1:
+        _solve_fixed(flat_view(kx), flat_view(factors), m_node, m_vehicle, gh, K, flat_view(sb), n, _WIDTH_ONE, tl)
     else:
         _solve_lanes(kx, factors, m_node, m_vehicle, gh, K, K, n, todo, tl)
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
+def _rates_any(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width, tl):
+    """``rates_lanes``, a block of one lane compiled at that fixed width (its lane loops vanish)."""
+    if width == 1:
+        rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, _WIDTH_ONE, tl)
+    else:
+        rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width, tl)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, tl):
     """One ROS2 step of every lane, in place (not yet projected): lane l steps from time T[l] by h
     under its held wrench. Every width runs this one compilation (a block of one lane, the single env,
-    too): a step specialised at the fixed width one ran the single env about 15 % faster but cost a
-    new user's first run a third more compiling."""
+    too: this whole step compiled at the fixed width one cost a new user's first run a third more
+    compiling); of what it calls, the force evaluation, the factorisation and the solves are compiled
+    for one lane too, which cost no measurable compile time and made the single env a fifth faster."""
     width = Y.shape[1]
     f0, y1, k1, k2, active, kx, kv, factors = ws.f0, ws.y1, ws.k1, ws.k2, ws.active, ws.kx, ws.kv, ws.factors
     axis, length, rate, tension, geo_tension = ws.axis, ws.length, ws.rate, ws.tension, ws.geo_tension
     todo, sb = ws.todo, ws.sb
     m = Y.shape[0]
     nl = width
-    rates_lanes(Y, wrench, T, 0.0, p, winds, gusts, lo, n, f0, ws, width, tl)
+    _rates_any(Y, wrench, T, 0.0, p, winds, gusts, lo, n, f0, ws, width, tl)
     if p[P_TETHER_ON] == 0.0:  # nothing stiff: ROS2 with J = 0 is Heun's rule
         for j in range(m):
             for l in range(nl):
                 y1[j, l] = Y[j, l] + h * f0[j, l]
-        rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, ws, width, tl)
+        _rates_any(y1, wrench, T, h, p, winds, gusts, lo, n, k2, ws, width, tl)
         for j in range(m):
             for l in range(nl):
                 Y[j, l] = Y[j, l] + 0.5 * h * (f0[j, l] + k2[j, l])
@@ -744,7 +774,7 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, tl):
         _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, factors, todo, tl)
     for l in range(nl):
         todo[l] = True
-    rates_lanes(y1, wrench, T, h, p, winds, gusts, lo, n, k2, ws, width, tl)
+    _rates_any(y1, wrench, T, h, p, winds, gusts, lo, n, k2, ws, width, tl)
     for i in range(size):
         k2f[i] -= 2.0 * k1f[i]
     _solve_all(kx, factors, m_node, m_vehicle, gh, k2, sb, n, todo, width, tl)
