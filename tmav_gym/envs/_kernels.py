@@ -1,9 +1,9 @@
 """Compiled per-step kernels shared by the single and the batched hover env.
 
-Every function here is a pure function of arrays. A step is ``step_block``: ``prepare_one`` per env,
+Every compiled function here is a pure function of arrays. A step is ``step_block``: ``prepare_one`` per env,
 the physics of a block of envs as lanes of one ``sim.advance_block`` call (``physics.lanes``), then
 ``observe_one`` per env. The batch runs its blocks on several threads (``step_batch``: the compiled
-block releases the GIL); the single env is a block of one (``step``). A lane's
+block releases the GIL); the single env is a block of one (``OneEnvStep``). A lane's
 result does not depend on the block it sits in (``physics.lanes`` keeps the compiler from mixing
 lanes' arithmetic; a test checks it), so env ``i`` of a batch is the single env bit for bit, and
 the number of threads changes no result.
@@ -498,34 +498,44 @@ def step_block(lo, hi, actions, states, times, times1, h, n_substeps, p, c, wind
             _copy_row(states, new, i)
 
 
-_NOISE_ROW0 = np.zeros(1, dtype=np.int64)  # the single env passes its step's noise row as row 0
-
-
-def step(action, state, t, t1, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps, target, e,
-         prev_action, noise, noise_std, obs_high, armed, remaining):
+class OneEnvStep:
     """``step_block`` for the single env, a block of one lane (the same compiled code as env i of a
-    batch, called from here rather than from a compiled wrapper: a first run compiles one entry less):
-    (ok, new state, clipped action, command, obs, record, nodes); ok is False (and nothing is computed)
-    when the action contains NaN. ``action``, ``state``, ``target``, ``prev_action`` are float64
-    arrays, ``noise`` float32; with a winch (``e[E_WINCH]``) the action has 4 entries."""
-    m = state.shape[0]
-    new = np.empty((1, m))
-    a = np.empty((1, action.shape[0]))
-    cmd = np.empty((1, 3))
-    obs = np.empty((1, obs_high.shape[0]), dtype=np.float32)
-    rec = np.empty((1, N_REC))
-    nodes = np.empty((1, n, 3))
-    for x in action.tolist():
-        if x != x:
-            return False, new[0], a[0], cmd[0], obs[0], rec[0], nodes[0]
-    drum = np.empty(1) if e[E_WINCH] != 0.0 else None
-    times = np.array((t, t1))
-    flags = np.array((armed,))
-    steps_left = np.array((remaining,), dtype=np.int64)
-    step_block(0, 1, action[None], state[None], times[:1], times[1:], h, n_substeps, p, c, wind[None], gusts[None], n,
-               integrator, accurate_substeps, target[None], e, prev_action[None], noise[None, None], _NOISE_ROW0,
-               noise_std, obs_high, flags, steps_left, drum, new, a, cmd, obs, rec, nodes)
-    return True, new[0], a[0], cmd[0], obs[0], rec[0], nodes[0]
+    batch, called from here rather than from a compiled wrapper: a first run compiles one entry less).
+    It keeps the block's per-step inputs (times, flags, the noise row, the command) as arrays of
+    one, written in place each step; ``m`` state entries, ``n`` nodes, ``obs_dim`` observations."""
+
+    def __init__(self, m: int, n: int, obs_dim: int, winch: bool):
+        self.m, self.n, self.obs_dim = m, n, obs_dim
+        self.times = np.zeros(2)
+        self.t, self.t1 = self.times[:1], self.times[1:]
+        self.armed = np.zeros(1, dtype=np.bool_)
+        self.remaining = np.zeros(1, dtype=np.int64)
+        self.noise_row = np.zeros(1, dtype=np.int64)
+        self.cmd = np.empty((1, 3))
+        self.drum = np.empty(1) if winch else None
+
+    def __call__(self, action, state, t, t1, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps,
+                 target, e, prev_action, noise, noise_std, obs_high, armed, remaining):
+        """(ok, new state, clipped action, command, obs, record, nodes); ok is False (and nothing is
+        computed) when the action contains NaN. ``action``, ``state``, ``target``, ``prev_action`` are
+        float64 arrays, ``noise`` float32 (this step's row); with a winch (``e[E_WINCH]``) the action
+        has 4 entries. The command is this object's array, overwritten by the next step."""
+        for x in action.tolist():
+            if x != x:
+                return False, None, None, None, None, None, None
+        new = np.empty((1, self.m))
+        a = np.empty((1, action.shape[0]))
+        obs = np.empty((1, self.obs_dim), dtype=np.float32)
+        rec = np.empty((1, N_REC))
+        nodes = np.empty((1, self.n, 3))
+        self.times[0], self.times[1] = t, t1
+        self.armed[0] = armed
+        self.remaining[0] = remaining
+        step_block(0, 1, action[None], state[None], self.t, self.t1, h, n_substeps, p, c, wind[None], gusts[None], n,
+                   integrator, accurate_substeps, target[None], e, prev_action[None], noise[None, None],
+                   self.noise_row, noise_std, obs_high, self.armed, self.remaining, self.drum, new, a, self.cmd, obs,
+                   rec, nodes)
+        return True, new[0], a[0], self.cmd[0], obs[0], rec[0], nodes[0]
 
 
 def step_batch(actions, states, times, times1, h, n_substeps, p, c, winds, gusts, n, integrator, accurate_substeps,

@@ -11,6 +11,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .. import sim
+from ..physics.params import state_size
 from . import _kernels as K
 from . import _residual
 from ._info import RENDER_MODES, check_render_mode, render_fps, reset_info, step_info
@@ -304,6 +305,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         self._target = s.target.copy()  # the episode's r_d (drawn at reset with target_range)
         self._step = 0
         self._prev_action = np.zeros(s.act_dim)
+        self._one_step = K.OneEnvStep(state_size(s.n, s.winch), s.n, s.obs_dim, s.winch)  # the compiled step
         self._armed = False
         self._err2_sum = 0.0
         self._return = 0.0
@@ -433,7 +435,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         # one compiled call: a block of one env through ``K.step_block``, exactly as ``K.step_batch``
         # runs each block (so env i of a batch is this env bit for bit)
         try:
-            ok, new, a_clip, cmd, obs, rec, nodes = K.step(
+            ok, new, a_clip, _, obs, rec, nodes = self._one_step(
                 a, self._state, k * s.ctrl_dt, k1 * s.ctrl_dt, s.h, s.n_substeps, s.p, s.c, ep.wind, ep.gusts, s.n,
                 s.integrator, s.accurate_substeps, ep.target, e, prev, noise, s.noise_std, s.obs_high,
                 self._armed, remaining)
