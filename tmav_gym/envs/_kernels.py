@@ -506,8 +506,7 @@ class OneEnvStep:
 
     def __init__(self, m: int, n: int, obs_dim: int, winch: bool):
         self.m, self.n, self.obs_dim = m, n, obs_dim
-        self.times = np.zeros(2)
-        self.t, self.t1 = self.times[:1], self.times[1:]
+        self.t, self.t1 = np.zeros(1), np.zeros(1)  # not views of one array: a pickled copy keeps no views
         self.armed = np.zeros(1, dtype=np.bool_)
         self.remaining = np.zeros(1, dtype=np.int64)
         self.noise_row = np.zeros(1, dtype=np.int64)
@@ -528,7 +527,7 @@ class OneEnvStep:
         obs = np.empty((1, self.obs_dim), dtype=np.float32)
         rec = np.empty((1, N_REC))
         nodes = np.empty((1, self.n, 3))
-        self.times[0], self.times[1] = t, t1
+        self.t[0], self.t1[0] = t, t1
         self.armed[0] = armed
         self.remaining[0] = remaining
         step_block(0, 1, action[None], state[None], self.t, self.t1, h, n_substeps, p, c, wind[None], gusts[None], n,
