@@ -40,16 +40,17 @@ def _readers(rec: np.ndarray):
 
 
 def reset_info(tethered: bool, rec: np.ndarray, nodes: np.ndarray, time: Any, target: np.ndarray,
-               winch: bool = False) -> dict[str, Any]:
+               winch: bool = False, readers=None) -> dict[str, Any]:
     """The keys of every info: the state and its readouts after a reset or a step.
 
     ``tether_nodes`` is (..., n, 3), anchor first; in free flight there is no tether and it is an
     empty (..., 0, 3) array (a fixed shape, so that steps stack). With a winch also
     ``paid_out_length`` (m), ``paid_out_rate`` (m/s), ``drum_command`` (m/s, the step's drum speed
-    command; 0 at reset) and ``drum_tension`` (N, the winch's load cell: ``anchor_tension``)."""
+    command; 0 at reset) and ``drum_tension`` (N, the winch's load cell: ``anchor_tension``).
+    ``readers``: ``_readers(rec)``, when the caller has them already."""
     if not tethered:
         nodes = np.zeros(nodes.shape[:-2] + (0, 3))
-    value, flag = _readers(rec)
+    value, flag = _readers(rec) if readers is None else readers
     info = {
         "time": time,
         "position": rec[..., K.R_POS:K.R_POS + 3],
@@ -83,9 +84,10 @@ def step_info(tethered: bool, rec: np.ndarray, nodes: np.ndarray, time: Any, tar
     """``reset_info`` plus what a step adds: the clipped action, the reward terms and the episode's
     running figures (over its steps so far; on the step that ends it, the whole episode's, also
     when a wrapper such as ``TimeLimit`` cuts it)."""
-    info = reset_info(tethered, rec, nodes, time, target, winch)
+    readers = _readers(rec)
+    info = reset_info(tethered, rec, nodes, time, target, winch, readers)
     info["action"] = action
-    value, _ = _readers(rec)
+    value = readers[0]
     info["reward_rms"] = value(K.R_REW_RMS)
     info["reward_action_rate"] = value(K.R_REW_RATE)
     info["reward_tilt"] = value(K.R_REW_TILT)
