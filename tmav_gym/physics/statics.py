@@ -451,24 +451,6 @@ def _following_system(nodes, d, length, l_u, node_mass, damping, follow_time, gr
     for i in range(3 * n_free):
         A[ne + i, i] = w_mass
     return A, col, t_top
-    col = np.cumsum(free) - 1  # column block of interior node j (when free)
-    d = np.diff(nodes, axis=0)
-    length = np.sqrt(np.einsum("ij,ij->i", d, d))
-    # rows: sqrt(d) rate_e (taut elements), then sqrt(m / follow_time) u (every free coordinate)
-    A = np.zeros((ne + 3 * n_free, 3 * n_free))
-    b = np.zeros(ne + 3 * n_free)
-    w_rate = math.sqrt(damping)
-    for e in np.flatnonzero(length > l_u):  # element e joins nodes e and e+1 (interior j = e-1, e)
-        t = w_rate * d[e] / length[e]
-        if e >= 1 and free[e - 1]:
-            A[e, 3 * col[e - 1]:3 * col[e - 1] + 3] -= t
-        if e < nf and free[e]:
-            A[e, 3 * col[e]:3 * col[e] + 3] += t
-        if e == ne - 1:
-            b[e] = -t @ top_velocity
-    A[ne:, :] = math.sqrt(node_mass / follow_time) * np.eye(3 * n_free)
-    u[free] = np.linalg.lstsq(A, b, rcond=None)[0].reshape(-1, 3)
-    return u
 
 
 @njit(cache=True, error_model="numpy")
