@@ -19,13 +19,13 @@ from numba.extending import overload
 
 from .. import sim
 from ._threads import run_blocks
-from ..physics.views import borrowed
 from ..control.saturated import _saturate3, saturate_thrust_vector
 from ..control.winch import length_law_speed
 from ..physics.params import C_F_MAX, C_F_MIN, C_PHI_MAX
 from ..physics.params import P_LENGTH_MAX, P_LENGTH_MIN, P_TETHER_LENGTH, S_OMEGA, S_POS, S_QUAT, S_VEL
 from ..physics.params import drum_row, has_drum_rows
 from ..physics.vehicle import _rotation9
+from ..physics.views import borrowed
 from ..physics.wind import _wind_velocity3
 
 MODE_DIRECT = 0
@@ -281,7 +281,7 @@ def observation_into(y, R, force, air, action, rec, noise, noise_std, obs_high, 
     """The observation (``obs``; its entries are ``observation_names``): position error, velocity,
     attitude, body rates, the load cell (the tether force in the body frame, R^T F), the action just
     applied, with a winch its length, rate, ground load cell and drum action, optionally the wind;
-    sensor noise added, non-finite entries zeroed, clipped to the space (``_put_obs``). R: the
+    sensor noise added, non-finite entries zeroed, clipped to the space (``_obs_value``). R: the
     row-major 9-tuple of ``readout_into``."""
     q = y[S_QUAT:S_QUAT + 4]
     noisy = e[E_NOISE] != 0.0
@@ -304,7 +304,8 @@ def observation_into(y, R, force, air, action, rec, noise, noise_std, obs_high, 
                  R[1] * force[0] + R[4] * force[1] + R[7] * force[2],
                  R[2] * force[0] + R[5] * force[1] + R[8] * force[2])
     for k in range(3):
-        obs_out[j + 3 + k] = _obs_value(load_cell[k], noisy, noise[j + 3 + k], noise_std[j + 3 + k], obs_high[j + 3 + k])
+        obs_out[j + 3 + k] = _obs_value(load_cell[k], noisy, noise[j + 3 + k], noise_std[j + 3 + k],
+                                        obs_high[j + 3 + k])
         obs_out[j + 6 + k] = _obs_value(action[k], noisy, noise[j + 6 + k], noise_std[j + 6 + k], obs_high[j + 6 + k])
     j += 9
     if e[E_WINCH] != 0.0:  # the winch: paid-out length and rate, its load cell, its previous action

@@ -5,7 +5,8 @@
 (``step_batch``: prepare -> physics -> observe per env, each block compiled, the blocks on several
 threads), with no Python loop over envs in a step.
 Resets (sampling wind, target, start and noise) loop in Python over the envs being reset; they are rare
-(once per episode per env).
+(once per episode per env), and Gymnasium's autoresets sample theirs between the step's compiled
+blocks, while the other threads run blocks.
 
 :class:`TetheredHoverVectorEnv` is the Gymnasium ``VectorEnv`` (the ids' ``vector_entry_point``,
 ``AutoresetMode.NEXT_STEP``); ``tmav_gym.envs.sb3_vec.TetheredHoverSB3VecEnv`` is the

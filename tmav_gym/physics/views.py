@@ -5,18 +5,18 @@ Flat views (``flat_view``, ``rows_view``): a C-contiguous array seen as one row,
 axes merged. numba's ``reshape`` calls a C helper every time to check the layout (about 25 calls per
 physics step); for a C-contiguous array the answer is known when compiling.
 
-Borrowed views:
+Borrowed views (``borrowed``): numba counts references to every array a compiled function receives
+or takes from a tuple, with an atomic add at its entry and an atomic subtract at its exit
+(``NRT_incref``/``NRT_decref``). A physics step calls a dozen kernels with ten to twenty arrays each,
+and an atomic instruction also waits for the core's pending stores: these took 2 % to 20 % of a
+single env's step from one run to the next (perf), and half of the batched readout. A view whose
+memory-info pointer is null is skipped by both (a branch, not an atomic).
 
-Why: numba counts references to every array a compiled function receives or takes from a tuple,
-with an atomic add at its entry and an atomic subtract at its exit (``NRT_incref``/``NRT_decref``).
-A physics step calls a dozen kernels with ten to twenty arrays each, so at a block of one lane (the
-single env) these atomics were about a fifth of the step's time, and a tenth at a block of 32.
-A view whose memory-info pointer is null is skipped by both (a branch, not an atomic).
-
-A borrowed view owns nothing: it is valid while the array it was made from is alive. numba frees
-an array after the last statement that uses its variable, so the owners are kept in a tuple that
-``keep_alive`` uses after the last use of the views; the views are passed down, never returned or
-stored (``sim._advance_lanes``). The arithmetic is untouched: the same bits.
+A borrowed view owns nothing: it is valid while the array it was made from is alive. It is made
+from a kernel's own arguments, which its caller holds (``_kernels.step_block``), or from arrays the
+kernel made, kept in a tuple that ``keep_alive`` uses after the views' last use (numba frees an
+array after the last statement that uses its variable; ``sim._advance_lanes``). Views are passed
+down, never returned or stored. The arithmetic is untouched: the same bits.
 """
 
 from numba import types
