@@ -1,9 +1,11 @@
-"""Borrowed views (``physics.views``): the same memory without reference counting."""
+"""Views of ``physics.views``: borrowed (the same memory without reference counting) and flat
+(the reshapes of a C-contiguous array without a call)."""
 
 import numpy as np
+import pytest
 from numba import njit
 
-from tmav_gym.physics.views import borrowed, keep_alive
+from tmav_gym.physics.views import borrowed, flat_view, keep_alive, rows_view
 
 
 @njit(cache=False)
@@ -39,3 +41,28 @@ def test_a_borrowed_view_is_the_same_memory_shape_and_strides():
 
 def test_views_of_arrays_made_in_the_kernel_read_them_while_kept_alive():
     assert _borrowed_of_a_fresh_array(1000) == 999 * 1000 / 2
+
+
+@njit(cache=False)
+def _flat_and_rows(a):
+    f = flat_view(a)
+    r = rows_view(a)
+    f[1] = -1.0  # the same memory as a
+    return f.shape[0], r.shape[0], r.shape[1], f.copy(), r.copy()
+
+
+def test_flat_and_rows_views_are_the_reshapes_of_a_c_contiguous_array():
+    a = np.arange(24.0).reshape(2, 3, 4)
+    want_flat = a.reshape(a.size).copy()
+    want_flat[1] = -1.0
+    n, rows, cols, f, r = _flat_and_rows(a)
+    assert (n, rows, cols) == (24, 2, 12)
+    assert np.array_equal(f, want_flat) and np.array_equal(r, want_flat.reshape(2, 12))
+    assert a.reshape(a.size)[1] == -1.0
+
+
+def test_flat_views_refuse_an_array_that_is_not_c_contiguous():
+    import numba
+
+    with pytest.raises(numba.core.errors.TypingError):
+        _flat_and_rows(np.zeros((4, 6))[:, ::2])
