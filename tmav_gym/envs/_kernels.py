@@ -82,8 +82,14 @@ N_REC = 43
 
 
 @njit(cache=True, forceinline=True)
-def _direct_thrust3(a0, a1, a2, c):
-    """``direct_thrust`` on scalars, as a 3-tuple (no allocation: the step's own path)."""
+def direct_thrust3(a0, a1, a2, c):
+    """Direct action map: a in [-1, 1]^3 -> thrust vector (N, world), as a 3-tuple (no allocation).
+
+    f = f_min + (a_2 + 1) / 2 (f_max - f_min); h = (a_0, a_1) / max(1, |(a_0, a_1)|);
+    T = f (sin(phi_max) h_0, sin(phi_max) h_1, sqrt(1 - sin^2(phi_max) |h|^2)).
+    A bijection from the unit disc x [-1, 1] onto the paper's feasible set (|T| in [f_min, f_max],
+    tilt <= phi_max), the same structure as eqs 21-25 (v_12 = sin(phi_max) h).
+    """
     f = c[C_F_MIN] + 0.5 * (a2 + 1.0) * (c[C_F_MAX] - c[C_F_MIN])
     h0, h1 = a0, a1
     nh2 = h0 * h0 + h1 * h1
@@ -97,22 +103,8 @@ def _direct_thrust3(a0, a1, a2, c):
 
 
 @njit(cache=True)
-def direct_thrust(a, c):
-    """Direct action map: a in [-1, 1]^3 -> thrust vector (N, world).
-
-    f = f_min + (a_2 + 1) / 2 (f_max - f_min); h = (a_0, a_1) / max(1, |(a_0, a_1)|);
-    T = f (sin(phi_max) h_0, sin(phi_max) h_1, sqrt(1 - sin^2(phi_max) |h|^2)).
-    A bijection from the unit disc x [-1, 1] onto the paper's feasible set (|T| in [f_min, f_max],
-    tilt <= phi_max), the same structure as eqs 21-25 (v_12 = sin(phi_max) h).
-    """
-    out = np.empty(3)
-    out[0], out[1], out[2] = _direct_thrust3(a[0], a[1], a[2], c)
-    return out
-
-
-@njit(cache=True)
 def direct_action(thrust, c):
-    """Inverse of ``direct_thrust`` on the saturated command (what the vehicle would fly)."""
+    """Inverse of ``direct_thrust3`` on the saturated command (what the vehicle would fly)."""
     t = saturate_thrust_vector(thrust, c)
     f = math.sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2])
     s = math.sin(c[C_PHI_MAX])
@@ -136,7 +128,7 @@ def prepare_one(action, state, target, c, e, a_out, cmd_out):
         for k in range(3):
             cmd_out[k] = base[k] + scale * a_out[k]
     else:
-        cmd_out[0], cmd_out[1], cmd_out[2] = _direct_thrust3(a_out[0], a_out[1], a_out[2], c)
+        cmd_out[0], cmd_out[1], cmd_out[2] = direct_thrust3(a_out[0], a_out[1], a_out[2], c)
 
 
 @njit(cache=True, forceinline=True)
@@ -502,8 +494,9 @@ def step_block(lo, hi, actions, states, times, times1, h, n_substeps, p, c, wind
 class OneEnvStep:
     """``step_block`` for the single env, a block of one lane (the same compiled code as env i of a
     batch, called from here rather than from a compiled wrapper: a first run compiles one entry less).
-    It keeps the block's per-step inputs (times, flags, the noise row, the command) as arrays of
-    one, written in place each step; ``m`` state entries, ``n`` nodes, ``obs_dim`` observations."""
+    It keeps the block's per-step inputs (times, flags, the noise row) as arrays of one, written in
+    place each step, and the thrust command it writes (which the env does not read); ``m`` state
+    entries, ``n`` nodes, ``obs_dim`` observations."""
 
     def __init__(self, m: int, n: int, obs_dim: int, winch: bool):
         self.m, self.n, self.obs_dim = m, n, obs_dim
@@ -516,13 +509,13 @@ class OneEnvStep:
 
     def __call__(self, action, state, t, t1, h, n_substeps, p, c, wind, gusts, n, integrator, accurate_substeps,
                  target, e, prev_action, noise, noise_std, obs_high, armed, remaining):
-        """(ok, new state, clipped action, command, obs, record, nodes); ok is False (and nothing is
+        """(ok, new state, clipped action, obs, record, nodes); ok is False (and nothing is
         computed) when the action contains NaN. ``action``, ``state``, ``target``, ``prev_action`` are
         float64 arrays, ``noise`` float32 (this step's row); with a winch (``e[E_WINCH]``) the action
-        has 4 entries. The command is this object's array, overwritten by the next step."""
+        has 4 entries."""
         for x in action.tolist():
             if x != x:
-                return False, None, None, None, None, None, None
+                return False, None, None, None, None, None
         new = np.empty((1, self.m))
         a = np.empty((1, action.shape[0]))
         obs = np.empty((1, self.obs_dim), dtype=np.float32)
@@ -535,7 +528,7 @@ class OneEnvStep:
                    integrator, accurate_substeps, target[None], e, prev_action[None], noise[None, None],
                    self.noise_row, noise_std, obs_high, self.armed, self.remaining, self.drum, new, a, self.cmd, obs,
                    rec, nodes)
-        return True, new[0], a[0], self.cmd[0], obs[0], rec[0], nodes[0]
+        return True, new[0], a[0], obs[0], rec[0], nodes[0]
 
 
 def step_batch(actions, states, times, times1, h, n_substeps, p, c, winds, gusts, n, integrator, accurate_substeps,

@@ -435,7 +435,7 @@ class TetheredHoverEnv(EpisodeLengthSpec, gym.Env):
         # one compiled call: a block of one env through ``K.step_block``, exactly as ``K.step_batch``
         # runs each block (so env i of a batch is this env bit for bit)
         try:
-            ok, new, a_clip, _, obs, rec, nodes = self._one_step(
+            ok, new, a_clip, obs, rec, nodes = self._one_step(
                 a, self._state, k * s.ctrl_dt, k1 * s.ctrl_dt, s.h, s.n_substeps, s.p, s.c, ep.wind, ep.gusts, s.n,
                 s.integrator, s.accurate_substeps, ep.target, e, prev, noise, s.noise_std, s.obs_high,
                 self._armed, remaining)
