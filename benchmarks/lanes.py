@@ -68,7 +68,7 @@ def _prepared(Y, p, winds, gusts, n, h):
     wrench[0] = 60.0
     L.rates_lanes(Y, wrench, np.zeros(Y.shape[1]), 0.0, p, winds, gusts, 0, n, ws.f0, ws, Y.shape[1], None)
     ws.active[:] = True
-    ws.todo[:] = True
+    ws.todo[:] = np.arange(Y.shape[1])
     return ws
 
 
@@ -77,7 +77,7 @@ def _jacobian(Y, p, ws, n, reps):
     Y, p, ws = borrowed((Y, p, ws))
     for _ in range(reps):
         L._axial_jacobian_lanes(ws.axis, ws.length, ws.rate, Y, ws.tension, ws.active, p, n, ws.kx, ws.kv, ws.todo,
-                                Y.shape[1], None)
+                                ws.todo.shape[0], ws.first, None)
     return ws.kx
 
 
@@ -86,7 +86,7 @@ def _factorise(p, ws, n, h, reps):
     p, ws = borrowed((p, ws))
     for _ in range(reps):
         L._factorise_all(ws.kx, ws.kv, tether_constants(n, p).node_mass, p[P_MASS], L.GAMMA * h, n - 1, ws.factors,
-                         ws.todo, ws.todo.shape[0], None)
+                         ws.todo, ws.todo.shape[0], ws.first, None)
     return ws.factors
 
 

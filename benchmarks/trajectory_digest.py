@@ -4,7 +4,9 @@ kernels to show that no trajectory moved.
     python -m benchmarks.trajectory_digest [--steps 300]
 
 Single env and a batch of 64 (``vector_entry_point``), tethered and free, the fixed and the
-accurate integrator, random actions from a fixed generator (with resets where episodes end).
+accurate integrator, random actions from a fixed generator (with resets where episodes end); and the
+winch's wind-rejection task (fixed integrator), random residuals on the paper's law and the drum's
+length law.
 Prints one SHA-256 per case over the observations, rewards, flags and the info arrays.
 """
 
@@ -37,7 +39,7 @@ def single_digest(env_id: str, steps: int, **kw) -> str:
     obs, info = env.reset(seed=1)
     _update(h, obs, *_info_arrays(info))
     for _ in range(steps):
-        obs, r, term, trunc, info = env.step(rng.uniform(-1, 1, 3) * 0.3)
+        obs, r, term, trunc, info = env.step(rng.uniform(-1, 1, env.action_space.shape) * 0.3)
         _update(h, obs, [r, term, trunc], *_info_arrays(info))
         if term or trunc:
             obs, info = env.reset()
@@ -52,7 +54,7 @@ def batch_digest(env_id: str, steps: int, num_envs: int = 64, **kw) -> str:
     obs, info = vec.reset(seed=1)
     _update(h, obs)
     for _ in range(steps):
-        obs, r, term, trunc, info = vec.step(rng.uniform(-1, 1, (num_envs, 3)) * 0.3)
+        obs, r, term, trunc, info = vec.step(rng.uniform(-1, 1, vec.action_space.shape) * 0.3)
         _update(h, obs, r, term, trunc, *_info_arrays(info))
     return h.hexdigest()[:16]
 
@@ -68,6 +70,9 @@ def main(argv=None) -> None:
             steps = args.steps if label == "fixed" else args.steps // 10
             print(f"{env_id:<18}{label:<10}single {single_digest(env_id, steps, **kw)}  "
                   f"64 envs {batch_digest(env_id, steps, **kw)}")
+    winch = "TetheredWinchWindRejection-v0"
+    print(f"{winch:<30}single {single_digest(winch, args.steps, action_mode='residual')}  "
+          f"64 envs {batch_digest(winch, args.steps, action_mode='residual')}")
 
 
 if __name__ == "__main__":

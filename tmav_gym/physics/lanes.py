@@ -19,7 +19,7 @@ over the interior nodes and the vehicle (3x3 blocks, block Thomas algorithm, O(n
 The Jacobian covers every element that is stretched now, at an explicit prediction of the step, or
 at the intermediate stage (re-factorised if that set grows): an element that snaps taut during a
 step must be implicit in it, otherwise the step is unstable. A block repeats the stage solve only in
-the lanes that grew their set (the mask ``todo``), as each lane would alone.
+the lanes that grew their set (the lane list ``todo``), as each lane would alone.
 
 Lanes: a block holds W simulations side by side; the state ``Y`` is (m, W), ``Y[j, l]`` is entry j
 of the state vector of simulation l (the layout of ``params``). Every loop runs over the lanes
@@ -180,7 +180,7 @@ LaneWorkspace = namedtuple("LaneWorkspace", (
     "f0", "y1", "k1", "k2",  # (m, W): F(y0), the stage state, the two stages
     "axis", "length", "rate", "tension", "geo_tension", "active",  # per element (see lane_workspace)
     "kx", "kv", "factors",  # Jacobian blocks and their block Thomas factors
-    "tmp", "wrench", "end_force", "todo", "node_pos", "node_vel", "air", "sb", "t_sub",
+    "tmp", "wrench", "end_force", "todo", "grew", "first", "node_pos", "node_vel", "air", "sb", "t_sub",
 ))
 
 
@@ -208,7 +208,9 @@ def lane_workspace(n, m, w):
         np.empty((N_TMP, w)),  # tmp
         np.empty((4, w)),  # wrench: the held (f, tau_1..3) per lane
         np.zeros((6, ne + 1, w)),  # element end forces: on its near node (3), on its far node (3)
-        np.empty(w, dtype=np.bool_),  # todo: the lanes a stage solve is (re)done for
+        np.empty(w, dtype=np.int64),  # todo: the lanes a stage solve is (re)done for, a list of indices
+        np.empty(w, dtype=np.bool_),  # grew: per lane, whether its implicit set grew (``_mark_stretched_lanes``)
+        np.zeros(w, dtype=np.int64),  # first: per lane, the first element a re-solve changes (the same)
         np.zeros((3, n, w)),  # node positions: the anchor (zero), interior nodes, the vehicle
         np.zeros((3, n, w)),  # node velocities, the same
         np.empty((3, ne, w)),  # air velocity at each element
@@ -325,27 +327,27 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width, tl):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _mark_stretched_lanes(Y, D, h, t_now, h_step, n, p, active, todo, width, tl):
-    """For the lanes l with ``todo[l]``: set ``active[e, l]`` for every element stretched (its axial
+def _mark_stretched_lanes(Y, D, h, t_now, h_step, n, p, active, todo, nt, grew, first, tl):
+    """For the lanes ``todo[:nt]``: set ``active[e, l]`` for every element stretched (its axial
     law active) at Y or at the explicit prediction Y + h D (positions only; h = 0: at Y alone); then
-    ``todo[l]`` says whether lane l newly set any element. Returns how many lanes did. Y is at
+    ``todo`` lists, in order, the lanes that newly set any element, and their count is returned;
+    ``first[l]``: lane l's first element newly set (``grew``: scratch, one flag per lane). Y is at
     ``t_now`` after the start of the step of ``h_step`` (0 or h_step; with a winch the unstretched
     length then and at the prediction is the paid-out length at those times, less one step's change:
     ``winch.marking_length``)."""
     ne = n - 1
     nf = n - 2
-    nl = width
     tc = tether_constants(n, p)
     tension_only = tc.tension_only
     l_u = tc.l_u
-    grew = np.zeros(nl, dtype=np.bool_)
+    for i in range(nt):
+        grew[todo[i]] = False
     for e in range(ne):
         ib = _block_pos(e, nf)
         near = e >= 1
         ia = _block_pos(e - 1, nf) if near else ib
-        for l in range(nl):
-            if not todo[l]:
-                continue
+        for i in range(nt):  # a list, not a mask: few lanes re-solve, and a mask's branches mispredict
+            l = todo[i]
             x0, y0, z0 = Y[ia, l], Y[ia + 1, l], Y[ia + 2, l]
             px0, py0, pz0 = x0 + h * D[ia, l], y0 + h * D[ia + 1, l], z0 + h * D[ia + 2, l]
             if not near:
@@ -358,29 +360,34 @@ def _mark_stretched_lanes(Y, D, h, t_now, h_step, n, p, active, todo, width, tl)
             was = active[e, l]
             newly = (stretched | stretched_ahead | (not tension_only)) & (not was)
             active[e, l] = was | newly
+            if newly and not grew[l]:
+                first[l] = e
             grew[l] |= newly
     grown = 0
-    for l in range(nl):
-        todo[l] = grew[l]
-        grown += 1 if grew[l] else 0
+    for i in range(nt):  # in place: grown <= i
+        l = todo[i]
+        if grew[l]:
+            todo[grown] = l
+            grown += 1
     return grown
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, todo, width, tl):
-    """The exact Jacobian blocks of the axial forces (eqs 8-10, ``tether.element_jacobian9``) of every
-    element, for the lanes in ``todo``, into (ne + 1, 9, W) blocks kx, kv; node velocities read from Y."""
+def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, todo, nt, first, tl):
+    """The exact Jacobian blocks of the axial forces (eqs 8-10, ``tether.element_jacobian9``) of the
+    elements from ``first[l]`` on (those before it kept), for the lanes l in ``todo[:nt]``, into
+    (ne + 1, 9, W) blocks kx, kv; node velocities read from Y."""
     ne = n - 1
     nf = n - 2
-    nl = width
     tc = tether_constants(n, p)
     l_u, ea, d = tc.l_u, tc.ea, tc.damping
     for e in range(ne):
         jb = _block_vel(e, nf)
         near = e >= 1
         ja = _block_vel(e - 1, nf) if near else jb
-        for l in range(nl):
-            if not todo[l]:
+        for i in range(nt):
+            l = todo[i]
+            if e < first[l]:
                 continue
             ax, ay, az = Y[ja, l], Y[ja + 1, l], Y[ja + 2, l]
             if not near:
@@ -460,20 +467,22 @@ def _stiffness9(x, v, gh, gh2):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, tl):
-    """Block Thomas forward factorisation of S = M - gh Kv - gh^2 Kx for the lanes in ``todo``, into the
+def _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, nt, first_element, tl):
+    """Block Thomas forward factorisation of S = M - gh Kv - gh^2 Kx for the lanes ``todo[:nt]``, into the
     stack ``factors`` (inverted pivots, multipliers, off-diagonals). Block b is node b + 1 (b = 0..nb-1,
     the last the vehicle of mass m_vehicle, the others of mass m_node); element e joins blocks e - 1
-    and e (e = 0 joins the fixed anchor to block 0)."""
-    nl = kx.shape[2]
+    and e (e = 0 joins the fixed anchor to block 0). Lane l's blocks before ``first_element[l] - 1``
+    are kept: they read no element from ``first_element[l]`` on, the only ones changed since they
+    were factorised."""
     gh2 = gh * gh
     for b in range(nb):
         vehicle = b == nb - 1
         mb = m_vehicle if vehicle else m_node
         first = b == 0
         bp = b - 1 if b >= 1 else 0
-        for l in range(nl):
-            if not todo[l]:
+        for i in range(nt):
+            l = todo[i]
+            if b < first_element[l] - 1:
                 continue
             o, mu, piv = _pivot_block(_stiffness9(_load9(kx, b, 0, l), _load9(kv, b, 0, l), gh, gh2),
                                       _stiffness9(_load9(kx, b + 1, 0, l), _load9(kv, b + 1, 0, l), gh, gh2),
@@ -507,15 +516,16 @@ def _factorise_fixed(kx, kv, m_node, m_vehicle, gh, nb, factors, width, tl):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
-def _factorise_all(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, width, tl):
-    """``_factorise_lanes`` for every lane (``todo`` must be all True); a full block (``BLOCK_LANES``) and a
-    block of one lane at their fixed widths (the same arithmetic, so the same bits)."""
+def _factorise_all(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, width, first, tl):
+    """``_factorise_lanes`` for every lane and block (``todo`` must list every lane, ``first`` be
+    zero); a full block (``BLOCK_LANES``) and a block of one lane at their fixed widths (the same
+    arithmetic, so the same bits)."""
     if width == BLOCK_LANES:
         _factorise_fixed(flat_view(kx), flat_view(kv), m_node, m_vehicle, gh, nb, flat_view(factors), _WIDTH_BLOCK, tl)
     elif width == 1:
         _factorise_fixed(flat_view(kx), flat_view(kv), m_node, m_vehicle, gh, nb, flat_view(factors), _WIDTH_ONE, tl)
     else:
-        _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, tl)
+        _factorise_lanes(kx, kv, m_node, m_vehicle, gh, nb, factors, todo, width, first, tl)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
@@ -560,11 +570,10 @@ def _backward_rows(k, x, off, piv):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _solve_lanes(kx, factors, m_node, m_vehicle, gh, R, K, n, todo, tl):
-    """Solve (I - gh J) K = R for the lanes in ``todo``: the right-hand side M rv + gh Kx rx forward
+def _solve_lanes(kx, factors, m_node, m_vehicle, gh, R, K, n, todo, nt, tl):
+    """Solve (I - gh J) K = R for the lanes ``todo[:nt]``: the right-hand side M rv + gh Kx rx forward
     eliminated, back substitution, then kpos = rx + gh kvel; translational blocks of R in, of K out
     (K may be R; K's other rows are left alone)."""
-    nl = R.shape[1]
     nb = n - 1
     nf = n - 2
     for b in range(nb):
@@ -573,9 +582,8 @@ def _solve_lanes(kx, factors, m_node, m_vehicle, gh, R, K, n, todo, tl):
         ivp = iv if first else _block_vel(b - 1, nf)
         vehicle = b == nb - 1
         mb = m_vehicle if vehicle else m_node
-        for l in range(nl):
-            if not todo[l]:
-                continue
+        for i in range(nt):
+            l = todo[i]
             p = (K[ivp, l], K[ivp + 1, l], K[ivp + 2, l])  # block b - 1, eliminated already
             if first:
                 p = (0.0, 0.0, 0.0)
@@ -587,9 +595,8 @@ def _solve_lanes(kx, factors, m_node, m_vehicle, gh, R, K, n, todo, tl):
         ip = _block_pos(b, nf)
         last = b == nb - 1
         ivn = iv if last else _block_vel(b + 1, nf)
-        for l in range(nl):
-            if not todo[l]:
-                continue
+        for i in range(nt):
+            l = todo[i]
             x = (K[ivn, l], K[ivn + 1, l], K[ivn + 2, l])  # block b + 1, solved already
             if last:
                 x = (0.0, 0.0, 0.0)
@@ -695,14 +702,14 @@ def _solve_fixed(kx, factors, m_node, m_vehicle, gh, K, sb, n, width, tl):
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
 def _solve_all(kx, factors, m_node, m_vehicle, gh, K, sb, n, todo, width, tl):
-    """``_solve_lanes`` for every lane, K in place (``todo`` must be all True); a full block and a block of
+    """``_solve_lanes`` for every lane, K in place (``todo`` must list them all); a full block and a block of
     one lane at their fixed widths, as ``_factorise_all``."""
     if width == BLOCK_LANES:
         _solve_fixed(flat_view(kx), flat_view(factors), m_node, m_vehicle, gh, K, flat_view(sb), n, _WIDTH_BLOCK, tl)
     elif width == 1:
         _solve_fixed(flat_view(kx), flat_view(factors), m_node, m_vehicle, gh, K, flat_view(sb), n, _WIDTH_ONE, tl)
     else:
-        _solve_lanes(kx, factors, m_node, m_vehicle, gh, K, K, n, todo, tl)
+        _solve_lanes(kx, factors, m_node, m_vehicle, gh, K, K, n, todo, width, tl)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=True)
@@ -724,7 +731,7 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, tl):
     width = Y.shape[1]
     f0, y1, k1, k2, active, kx, kv, factors = ws.f0, ws.y1, ws.k1, ws.k2, ws.active, ws.kx, ws.kv, ws.factors
     axis, length, rate, tension, geo_tension = ws.axis, ws.length, ws.rate, ws.tension, ws.geo_tension
-    todo, sb = ws.todo, ws.sb
+    todo, grew, first, sb = ws.todo, ws.grew, ws.first, ws.sb
     m = Y.shape[0]
     nl = width
     _rates_any(Y, wrench, T, 0.0, p, winds, gusts, lo, n, f0, ws, width, tl)
@@ -747,33 +754,41 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, tl):
             active[e, l] = False
             geo_tension[e, l] = max(tension[e, l], 0.0)
     for l in range(nl):
-        todo[l] = True
+        todo[l] = l
     keep_matrix_mass(tl, nl)
-    _mark_stretched_lanes(Y, f0, h, 0.0, h, n, p, active, todo, width, tl)
+    _mark_stretched_lanes(Y, f0, h, 0.0, h, n, p, active, todo, nl, grew, first, tl)
     for l in range(nl):
-        todo[l] = True
-    _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, width, tl)
-    _factorise_all(kx, kv, m_node, m_vehicle, gh, ne, factors, todo, width, tl)
+        todo[l] = l
+        first[l] = 0
+    _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, nl, first, tl)
+    _factorise_all(kx, kv, m_node, m_vehicle, gh, ne, factors, todo, width, first, tl)
     # whole-state updates as one loop over m W entries (one loop per state row costs a loop set-up
     # per row, which is most of the time of a block of one lane)
     size = m * nl
     Yf, f0f, y1f, k1f, k2f = flat_view(Y), flat_view(f0), flat_view(y1), flat_view(k1), flat_view(k2)
     for i in range(size):
         k1f[i] = f0f[i]
-    # the stage solve again in the lanes whose implicit set grew at the stage (three solves at most)
+    # the stage solve again in the lanes whose implicit set grew at the stage (three solves at most);
+    # a re-solve's Jacobian and factorisation start at the lane's first newly implicit element
+    nt = nl
     for it in range(3):
         if it == 0:  # every lane: k1 (a copy of f0) in place
             _solve_all(kx, factors, m_node, m_vehicle, gh, k1, sb, n, todo, width, tl)
-        else:
-            _solve_lanes(kx, factors, m_node, m_vehicle, gh, f0, k1, n, todo, tl)
-        for i in range(size):  # the lanes not in todo get their y1 again: their k1 did not change
-            y1f[i] = Yf[i] + h * k1f[i]
-        if _mark_stretched_lanes(y1, y1, 0.0, h, h, n, p, active, todo, width, tl) == 0:
+            for i in range(size):
+                y1f[i] = Yf[i] + h * k1f[i]
+        else:  # the lanes re-solved: only their k1 changed
+            _solve_lanes(kx, factors, m_node, m_vehicle, gh, f0, k1, n, todo, nt, tl)
+            for j in range(m):
+                for i in range(nt):
+                    l = todo[i]
+                    y1[j, l] = Y[j, l] + h * k1[j, l]
+        nt = _mark_stretched_lanes(y1, y1, 0.0, h, h, n, p, active, todo, nt, grew, first, tl)
+        if nt == 0:
             break
-        _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, width, tl)
-        _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, factors, todo, tl)
+        _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, nt, first, tl)
+        _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, factors, todo, nt, first, tl)
     for l in range(nl):
-        todo[l] = True
+        todo[l] = l
     _rates_any(y1, wrench, T, h, p, winds, gusts, lo, n, k2, ws, width, tl)
     for i in range(size):
         k2f[i] -= 2.0 * k1f[i]
