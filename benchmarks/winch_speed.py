@@ -1,13 +1,17 @@
 """Env-steps per second of the winch env beside the fixed-length env, batched, in one run.
 
-    python -m benchmarks.winch_speed            # 1,024 and 64 envs, about a minute after compiling
-    python -m benchmarks.winch_speed --quick    # shorter runs
+    python -m benchmarks.winch_speed              # 1,024 and 64 envs, about two minutes after compiling
+    python -m benchmarks.winch_speed --windows    # also the ratio per 100 steps of the episode
+    python -m benchmarks.winch_speed --quick      # shorter runs
 
 Both envs are ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")`` on the same
 episodes: ``TetheredWindRejection-v0`` (the fixed 10 m tether) and ``TetheredWinchWindRejection-v0``
 (the same seeds: the same winds, targets and starts, with the drum on the length law). Residual mode,
-zero actions (the paper's law; the winch env's drum follows its length law). After a warm-up each env
-runs for a fixed time, the two alternating, ``REPEATS`` times, so machine load falls on both alike;
+zero actions (the paper's law; the winch env's drum follows its length law). Each measurement is
+one whole episode from ``reset(seed=0)`` (its 500 steps), so both envs do the same work: the cost of
+a step depends on the episode's phase (the winch's step costs about the fixed one's in the first
+100 steps, more after: ``--windows``), and a fixed-time window would catch the two envs at
+different phases. The two alternate, ``REPEATS`` times, so machine load falls on both alike;
 printed: the median rates and their ratio (winch / fixed).
 """
 
@@ -23,52 +27,60 @@ import tmav_gym  # noqa: F401  (registers the ids)
 
 IDS = {"fixed": "TetheredWindRejection-v0", "winch": "TetheredWinchWindRejection-v0"}
 REPEATS = 5
-SECONDS = 2.0  # per measurement
-WARMUP_STEPS = 5
+WINDOW = 100  # steps per row of --windows
 
 
-def _rate(env, action: np.ndarray, seconds: float) -> float:
-    """Env-steps per second of batch steps over about ``seconds``."""
-    n = 0
-    t0 = time.perf_counter()
-    while True:
+def _episode_step_times(env, action: np.ndarray, steps: int) -> np.ndarray:
+    """Seconds of each of the first ``steps`` batch steps after ``reset(seed=0)``."""
+    env.reset(seed=0)
+    times = np.empty(steps)
+    for i in range(steps):
+        t0 = time.perf_counter()
         env.step(action)
-        n += 1
-        dt = time.perf_counter() - t0
-        if dt >= seconds:
-            return n * action.shape[0] / dt
+        times[i] = time.perf_counter() - t0
+    return times
 
 
-def measure(num_envs: int, seconds: float, repeats: int) -> dict[str, float]:
-    """Median env-steps/s of each env at ``num_envs``."""
+def measure(num_envs: int, steps: int | None, repeats: int) -> dict[str, np.ndarray]:
+    """Per env: the step times (s), (repeats, steps), of ``repeats`` episodes at ``num_envs``;
+    ``steps`` None: the whole episode."""
     envs, actions = {}, {}
     for name, env_id in IDS.items():
         env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
                            action_mode="residual")
-        env.reset(seed=0)
         actions[name] = np.zeros(env.action_space.shape)
-        for _ in range(WARMUP_STEPS):
-            env.step(actions[name])
+        _episode_step_times(env, actions[name], 5)  # warm-up
         envs[name] = env
-    rates = {name: [] for name in IDS}
+    if steps is None:
+        steps = min(env.spec.max_episode_steps for env in envs.values())
+    times = {name: [] for name in IDS}
     for _ in range(repeats):
         for name, env in envs.items():
-            rates[name].append(_rate(env, actions[name], seconds))
+            times[name].append(_episode_step_times(env, actions[name], steps))
     for env in envs.values():
         env.close()
-    return {name: float(np.median(r)) for name, r in rates.items()}
+    return {name: np.array(t) for name, t in times.items()}
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="shorter runs")
+    ap.add_argument("--quick", action="store_true", help="shorter runs: 50 steps, one repeat")
     ap.add_argument("--sizes", type=int, nargs="+", default=[1024, 64])
+    ap.add_argument("--windows", action="store_true", help="also the rates per 100 steps of the episode")
     args = ap.parse_args(argv)
-    seconds, repeats = (0.5, 3) if args.quick else (SECONDS, REPEATS)
+    steps, repeats = (50, 1) if args.quick else (None, REPEATS)
     print(f"{'envs':>6} {'fixed env-steps/s':>18} {'winch env-steps/s':>18} {'winch / fixed':>14}")
     for n in args.sizes:
-        r = measure(n, seconds, repeats)
-        print(f"{n:>6} {r['fixed']:>18,.0f} {r['winch']:>18,.0f} {r['winch'] / r['fixed']:>14.2f}")
+        t = measure(n, steps, repeats)
+        rate = {name: float(np.median(n * x.shape[1] / x.sum(axis=1))) for name, x in t.items()}
+        print(f"{n:>6} {rate['fixed']:>18,.0f} {rate['winch']:>18,.0f} {rate['winch'] / rate['fixed']:>14.2f}")
+        if args.windows:
+            total = t["fixed"].shape[1]
+            for a in range(0, total, WINDOW):
+                b = min(a + WINDOW, total)
+                w = {name: float(np.median(n * (b - a) / x[:, a:b].sum(axis=1))) for name, x in t.items()}
+                print(f"{'':>6} steps {a:>3}-{b - 1:<3} {w['fixed']:>10,.0f} {w['winch']:>18,.0f} "
+                      f"{w['winch'] / w['fixed']:>14.2f}")
     return 0
 
 
