@@ -62,6 +62,11 @@ def measure(num_envs: int, steps: int | None, repeats: int) -> dict[str, np.ndar
     return {name: np.array(t) for name, t in times.items()}
 
 
+def _median_rates(times: dict[str, np.ndarray], num_envs: int, a: int, b: int) -> dict[str, float]:
+    """Per env: the median over the repeats of the env-steps/s of steps a..b-1."""
+    return {name: float(np.median(num_envs * (b - a) / x[:, a:b].sum(axis=1))) for name, x in times.items()}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="shorter runs: 50 steps, one repeat")
@@ -72,13 +77,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'envs':>6} {'fixed env-steps/s':>18} {'winch env-steps/s':>18} {'winch / fixed':>14}")
     for n in args.sizes:
         t = measure(n, steps, repeats)
-        rate = {name: float(np.median(n * x.shape[1] / x.sum(axis=1))) for name, x in t.items()}
+        total = t["fixed"].shape[1]
+        rate = _median_rates(t, n, 0, total)
         print(f"{n:>6} {rate['fixed']:>18,.0f} {rate['winch']:>18,.0f} {rate['winch'] / rate['fixed']:>14.2f}")
         if args.windows:
-            total = t["fixed"].shape[1]
             for a in range(0, total, WINDOW):
                 b = min(a + WINDOW, total)
-                w = {name: float(np.median(n * (b - a) / x[:, a:b].sum(axis=1))) for name, x in t.items()}
+                w = _median_rates(t, n, a, b)
                 print(f"{'':>6} steps {a:>3}-{b - 1:<3} {w['fixed']:>10,.0f} {w['winch']:>18,.0f} "
                       f"{w['winch'] / w['fixed']:>14.2f}")
     return 0

@@ -180,7 +180,7 @@ LaneWorkspace = namedtuple("LaneWorkspace", (
     "f0", "y1", "k1", "k2",  # (m, W): F(y0), the stage state, the two stages
     "axis", "length", "rate", "tension", "geo_tension", "active",  # per element (see lane_workspace)
     "kx", "kv", "factors",  # Jacobian blocks and their block Thomas factors
-    "tmp", "wrench", "end_force", "todo", "grew", "first", "node_pos", "node_vel", "air", "sb", "t_sub",
+    "tmp", "wrench", "end_force", "todo", "first", "node_pos", "node_vel", "air", "sb", "t_sub",
 ))
 
 
@@ -209,8 +209,7 @@ def lane_workspace(n, m, w):
         np.empty((4, w)),  # wrench: the held (f, tau_1..3) per lane
         np.zeros((6, ne + 1, w)),  # element end forces: on its near node (3), on its far node (3)
         np.empty(w, dtype=np.int64),  # todo: the lanes a stage solve is (re)done for, a list of indices
-        np.empty(w, dtype=np.bool_),  # grew: per lane, whether its implicit set grew (``_mark_stretched_lanes``)
-        np.zeros(w, dtype=np.int64),  # first: per lane, the first element a re-solve changes (the same)
+        np.zeros(w, dtype=np.int64),  # first: per lane, the first element a re-solve changes (``_mark_stretched_lanes``)
         np.zeros((3, n, w)),  # node positions: the anchor (zero), interior nodes, the vehicle
         np.zeros((3, n, w)),  # node velocities, the same
         np.empty((3, ne, w)),  # air velocity at each element
@@ -327,13 +326,13 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width, tl):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _mark_stretched_lanes(Y, D, h, t_now, h_step, n, p, active, todo, nt, grew, first, tl):
+def _mark_stretched_lanes(Y, D, h, t_now, h_step, n, p, active, todo, nt, first, tl):
     """For the lanes ``todo[:nt]``: set ``active[e, l]`` for every element stretched (its axial
     law active) at Y or at the explicit prediction Y + h D (positions only; h = 0: at Y alone); then
     ``todo`` lists, in order, the lanes that newly set any element, and their count is returned;
-    ``first[l]``: lane l's first element newly set (``grew``: scratch, one flag per lane). Y is at
-    ``t_now`` after the start of the step of ``h_step`` (0 or h_step; with a winch the unstretched
-    length then and at the prediction is the paid-out length at those times, less one step's change:
+    ``first[l]``: lane l's first element newly set (n - 1 if none). Y is at ``t_now`` after the
+    start of the step of ``h_step`` (0 or h_step; with a winch the unstretched length then and at the
+    prediction is the paid-out length at those times, less one step's change:
     ``winch.marking_length``)."""
     ne = n - 1
     nf = n - 2
@@ -341,7 +340,7 @@ def _mark_stretched_lanes(Y, D, h, t_now, h_step, n, p, active, todo, nt, grew, 
     tension_only = tc.tension_only
     l_u = tc.l_u
     for i in range(nt):
-        grew[todo[i]] = False
+        first[todo[i]] = ne  # none yet
     for e in range(ne):
         ib = _block_pos(e, nf)
         near = e >= 1
@@ -360,13 +359,12 @@ def _mark_stretched_lanes(Y, D, h, t_now, h_step, n, p, active, todo, nt, grew, 
             was = active[e, l]
             newly = (stretched | stretched_ahead | (not tension_only)) & (not was)
             active[e, l] = was | newly
-            if newly and not grew[l]:
+            if newly and first[l] == ne:
                 first[l] = e
-            grew[l] |= newly
     grown = 0
     for i in range(nt):  # in place: grown <= i
         l = todo[i]
-        if grew[l]:
+        if first[l] < ne:
             todo[grown] = l
             grown += 1
     return grown
@@ -731,7 +729,7 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, tl):
     width = Y.shape[1]
     f0, y1, k1, k2, active, kx, kv, factors = ws.f0, ws.y1, ws.k1, ws.k2, ws.active, ws.kx, ws.kv, ws.factors
     axis, length, rate, tension, geo_tension = ws.axis, ws.length, ws.rate, ws.tension, ws.geo_tension
-    todo, grew, first, sb = ws.todo, ws.grew, ws.first, ws.sb
+    todo, first, sb = ws.todo, ws.first, ws.sb
     m = Y.shape[0]
     nl = width
     _rates_any(Y, wrench, T, 0.0, p, winds, gusts, lo, n, f0, ws, width, tl)
@@ -756,7 +754,7 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, tl):
     for l in range(nl):
         todo[l] = l
     keep_matrix_mass(tl, nl)
-    _mark_stretched_lanes(Y, f0, h, 0.0, h, n, p, active, todo, nl, grew, first, tl)
+    _mark_stretched_lanes(Y, f0, h, 0.0, h, n, p, active, todo, nl, first, tl)
     for l in range(nl):
         todo[l] = l
         first[l] = 0
@@ -782,7 +780,7 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, tl):
                 for i in range(nt):
                     l = todo[i]
                     y1[j, l] = Y[j, l] + h * k1[j, l]
-        nt = _mark_stretched_lanes(y1, y1, 0.0, h, h, n, p, active, todo, nt, grew, first, tl)
+        nt = _mark_stretched_lanes(y1, y1, 0.0, h, h, n, p, active, todo, nt, first, tl)
         if nt == 0:
             break
         _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, nt, first, tl)
