@@ -2,6 +2,7 @@
 
     python -m benchmarks.winch_speed              # 1,024 and 64 envs, about two minutes after compiling
     python -m benchmarks.winch_speed --windows    # also the ratio per 100 steps of the episode
+    python -m benchmarks.winch_speed --physics    # also the physics alone, one thread (steadier)
     python -m benchmarks.winch_speed --quick      # shorter runs
 
 Both envs are ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")`` on the same
@@ -13,6 +14,13 @@ a step depends on the episode's phase (the winch's step costs about the fixed on
 100 steps, more after: ``--windows``), and a fixed-time window would catch the two envs at
 different phases. The two alternate, ``REPEATS`` times, so machine load falls on both alike;
 printed: the median rates and their ratio (winch / fixed).
+
+``--physics`` times the physics alone (``sim.advance_batch``, one thread) on what the two envs hand
+it at a few steps of the same episodes (``HoverBatch.physics_inputs``), alternating the two at each
+step, the best of many short rounds: ns per env and physics step, and the ratio of the rates. The
+env's own Python work is left out, and the machine's slow spells fall out of the best of short
+rounds, so this ratio moves by about 0.02 between runs where the whole-episode one moves by 0.1;
+at each step it shows how the winch's extra cost follows the episode's phase.
 """
 
 from __future__ import annotations
@@ -21,13 +29,17 @@ import argparse
 import time
 
 import gymnasium as gym
+import numba
 import numpy as np
 
 import tmav_gym  # noqa: F401  (registers the ids)
+from tmav_gym import sim
 
 IDS = {"fixed": "TetheredWindRejection-v0", "winch": "TetheredWinchWindRejection-v0"}
 REPEATS = 5
 WINDOW = 100  # steps per row of --windows
+PHASES = (25, 75, 150, 250, 350, 450)  # the episode steps --physics times
+ROUNDS = 40
 
 
 def _episode_step_times(env, action: np.ndarray, steps: int) -> np.ndarray:
@@ -62,6 +74,48 @@ def measure(num_envs: int, steps: int | None, repeats: int) -> dict[str, np.ndar
     return {name: np.array(t) for name, t in times.items()}
 
 
+def physics_inputs(num_envs: int, phases: tuple[int, ...]) -> dict[str, list[tuple]]:
+    """Per env: what its physics gets (``HoverBatch.physics_inputs``) at each step of ``phases`` of the
+    episodes from ``reset(seed=0)`` under the benchmark's zero residuals."""
+    out = {}
+    for name, env_id in IDS.items():
+        env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
+                           action_mode="residual")
+        batch = env.unwrapped._batch
+        action = np.zeros(env.action_space.shape)
+        env.reset(seed=0)
+        out[name] = []
+        for k in range(max(phases) + 1):
+            if k in phases:
+                out[name].append(batch.physics_inputs(action))
+            env.step(action)
+        env.close()
+    return out
+
+
+def physics_ns(inputs: dict[str, list[tuple]], rounds: int) -> dict[str, np.ndarray]:
+    """Per env and phase: ns per env and physics step of ``sim.advance_batch`` on one thread, the best
+    of ``rounds``; each round times every phase, the two envs one after the other."""
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        for runs in inputs.values():
+            for args, drum in runs:
+                sim.advance_batch(*args, 1, drum)  # compiled before timing
+        best = {name: np.full(len(runs), np.inf) for name, runs in inputs.items()}
+        for _ in range(rounds):
+            for i in range(len(inputs["fixed"])):
+                for name, runs in inputs.items():
+                    args, drum = runs[i]
+                    t0 = time.perf_counter()
+                    sim.advance_batch(*args, 1, drum)
+                    per_step = (time.perf_counter() - t0) / (args[0].shape[0] * args[4]) * 1e9
+                    best[name][i] = min(best[name][i], per_step)
+    finally:
+        numba.set_num_threads(threads)
+    return best
+
+
 def _median_rates(times: dict[str, np.ndarray], num_envs: int, a: int, b: int) -> dict[str, float]:
     """Per env: the median over the repeats of the env-steps/s of steps a..b-1."""
     return {name: float(np.median(num_envs * (b - a) / x[:, a:b].sum(axis=1))) for name, x in times.items()}
@@ -72,8 +126,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="shorter runs: 50 steps, one repeat")
     ap.add_argument("--sizes", type=int, nargs="+", default=[1024, 64])
     ap.add_argument("--windows", action="store_true", help="also the rates per 100 steps of the episode")
+    ap.add_argument("--physics", action="store_true", help="also the physics alone, one thread")
     args = ap.parse_args(argv)
     steps, repeats = (50, 1) if args.quick else (None, REPEATS)
+    phases, rounds = ((5, 25), 2) if args.quick else (PHASES, ROUNDS)
     print(f"{'envs':>6} {'fixed env-steps/s':>18} {'winch env-steps/s':>18} {'winch / fixed':>14}")
     for n in args.sizes:
         t = measure(n, steps, repeats)
@@ -86,6 +142,13 @@ def main(argv: list[str] | None = None) -> int:
                 w = _median_rates(t, n, a, b)
                 print(f"{'':>6} steps {a:>3}-{b - 1:<3} {w['fixed']:>10,.0f} {w['winch']:>18,.0f} "
                       f"{w['winch'] / w['fixed']:>14.2f}")
+        if args.physics:
+            ns = physics_ns(physics_inputs(n, phases), rounds)
+            print(f"{'':>6} physics alone, one thread, ns per env and physics step (best of {rounds} rounds):")
+            for k, f, w in zip(phases, ns["fixed"], ns["winch"]):
+                print(f"{'':>6} at step {k:>3} {f:>10,.0f} {w:>18,.0f} {f / w:>14.2f}")
+            f, w = ns["fixed"].mean(), ns["winch"].mean()
+            print(f"{'':>6} mean        {f:>10,.0f} {w:>18,.0f} {f / w:>14.2f}")
     return 0
 
 

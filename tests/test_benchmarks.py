@@ -22,7 +22,7 @@ RUNS = [
     (["lanes", "--quick"], "whole ROS2 step"),
     (["statics"], "worst unbalanced node force"),
     (["trajectory_digest", "--steps", "5"], "FreeHover-v0"),
-    (["winch_speed", "--quick", "--sizes", "8"], "winch / fixed"),
+    (["winch_speed", "--quick", "--physics", "--sizes", "8"], "physics alone"),
     (["vector_scaling", "--quick"], "1024"),
     (["render_fps"], "render_mode='rgb_array'"),
     (["accuracy", "--quick", "--cases", "taut"], "meets"),

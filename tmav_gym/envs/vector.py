@@ -20,6 +20,7 @@ each env's own generator, as repeated ``reset()`` calls of a single env do.
 
 from __future__ import annotations
 
+import copy
 from functools import partial
 from typing import Any, Callable, Iterator, Sequence
 
@@ -218,20 +219,43 @@ class HoverBatch:
         truncated = steps1 >= s.n_steps
         return obs, rec, nodes, reward, terminated, truncated
 
-    def _step_guarded(self, a, prev, times, times1, rows, remaining, e, prev_actions):
-        """Rare path (an arithmetic error inside ``step_batch``): the step in three calls, the physics
-        and the readout each guarded per env, as the single env's ``_step_guarded`` does."""
+    def _physics_args(self, a, prev, times, e):
+        """(clipped actions, the arguments of ``sim.advance_batch`` before its thread count, the drum
+        commands or None) of kernel-mode actions ``a`` from the states ``prev`` at ``times``."""
         s = self.s
         a_clip, cmd = K.prepare_batch(a, prev, self.targets, s.c, e)
         drum = None
         if s.winch:
             drum = np.array([K.drum_command(a_clip[i], prev[i], s.n, e, s.p) for i in range(self.num_envs)])
+        args = (prev, cmd, times, s.h, s.n_substeps, s.p, s.c, self.winds, self.gusts, s.n, s.integrator,
+                s.accurate_substeps)
+        return a_clip, args, drum
+
+    def physics_inputs(self, actions) -> tuple[tuple, np.ndarray | None]:
+        """What the next ``step(actions)`` hands the physics, from the current state, changing nothing (a
+        residual base advances a copy of itself): (the arguments of ``sim.advance_batch`` before its
+        thread count, the drum commands or None). ``sim.advance_batch(*args, n_threads, drum)`` then
+        gives the states that step reaches; benchmarks time the physics alone with it."""
+        s = self.s
+        a, e = self.check_actions(actions), s.e
+        if self.base is not None:
+            _, a = _residual.direct_actions(s, copy.deepcopy(self.base), self.last_obs, a, self.targets)
+            e = s.e_direct
+        _, args, drum = self._physics_args(a, self.states, self.steps * s.ctrl_dt, e)
+        # copies: a later reset rewrites the per-env arrays in place
+        return tuple(x.copy() if isinstance(x, np.ndarray) else x for x in args), drum
+
+    def _step_guarded(self, a, prev, times, times1, rows, remaining, e, prev_actions):
+        """Rare path (an arithmetic error inside ``step_batch``): the step in three calls, the physics
+        and the readout each guarded per env, as the single env's ``_step_guarded`` does."""
+        s = self.s
+        a_clip, physics, drum = self._physics_args(a, prev, times, e)
+        cmd = physics[1]
         try:
             def advance(*args):  # the run's thread count is appended to args; the drum commands go after it
                 return sim.advance_batch(*args, drum)
 
-            new = self.threads.run(advance, prev, cmd, times, s.h, s.n_substeps, s.p, s.c, self.winds, self.gusts, s.n,
-                                   s.integrator, s.accurate_substeps, learn=False)
+            new = self.threads.run(advance, *physics, learn=False)
         except _PHYSICS_ERRORS:
             new = self._advance_each(prev, cmd, times, drum)
         args = (prev, times1, s.p, s.c, self.winds, self.gusts, s.n, self.targets, a_clip, prev_actions, cmd,
