@@ -213,48 +213,35 @@ def test_an_autoreset_s_sampling_error_is_raised_by_step_not_taken_for_a_physics
     assert not guarded
 
 
-STEP_CASES = [dict(wind="random", action_mode="residual", residual_base="paper+I+FF"),
-              dict(wind="random", winch=True, action_mode="residual", residual_base="paper+I+FF", drum_base="tension")]
 
-
-@pytest.mark.parametrize("kwargs", STEP_CASES, ids=["fixed", "winch"])
-def test_physics_inputs_give_the_next_step_s_states_and_change_nothing(warm, kwargs):
+def test_physics_inputs_and_the_guarded_step_give_the_compiled_step_s_states(warm, monkeypatch):
     """``HoverBatch.physics_inputs`` (what the benchmarks time): ``sim.advance_batch`` on them reaches the
-    states the env's next step reaches, and asking for them leaves the env's trajectory as it was."""
-    N, T, seed = 3, 12, 40
-    asked, plain = TetheredHoverVectorEnv(num_envs=N, **kwargs), TetheredHoverVectorEnv(num_envs=N, **kwargs)
+    states the env's next step reaches, and asking for them leaves the trajectory as it was. Every
+    other step of that env takes the rare path (an arithmetic error inside ``step_batch``: the
+    physics and the readout called apart, each guarded per env), which must give the compiled
+    step's states, observations and rewards bit for bit. A winch with both residual bases: the
+    residual and drum inputs the compiled step builds itself."""
+    from tmav_gym.envs import vector
+
+    kw = dict(wind="random", winch=True, action_mode="residual", residual_base="paper+I+FF", drum_base="tension")
+    N, T, seed = 3, 10, 40
+    asked, plain = TetheredHoverVectorEnv(num_envs=N, **kw), TetheredHoverVectorEnv(num_envs=N, **kw)
     asked.reset(seed=seed)
     plain.reset(seed=seed)
     acts = np.random.default_rng(2).uniform(-0.5, 0.5, size=(T,) + asked.action_space.shape)
-    for k in range(T):
-        args, drum = asked._batch.physics_inputs(acts[k])
-        predicted = sim.advance_batch(*args, 1, drum)
-        o1 = asked.step(acts[k])[0]
-        o2 = plain.step(acts[k])[0]
-        assert np.array_equal(asked.states, predicted), k
-        assert np.array_equal(asked.states, plain.states) and np.array_equal(o1, o2), k
-
-
-@pytest.mark.parametrize("kwargs", STEP_CASES, ids=["fixed", "winch"])
-def test_the_guarded_step_equals_the_compiled_step(warm, kwargs, monkeypatch):
-    """The rare path (an arithmetic error inside ``step_batch``: the physics and the readout called
-    apart, each guarded per env) gives the step's states, observations and rewards bit for bit."""
-    from tmav_gym.envs import vector
-
-    N, T, seed = 3, 8, 41
-    guarded, compiled = TetheredHoverVectorEnv(num_envs=N, **kwargs), TetheredHoverVectorEnv(num_envs=N, **kwargs)
-    guarded.reset(seed=seed)
-    compiled.reset(seed=seed)
-    acts = np.random.default_rng(3).uniform(-0.5, 0.5, size=(T,) + guarded.action_space.shape)
     step_batch = vector.K.step_batch
 
-    def failing(*args, **kw):
+    def failing(*args, **kwargs):
         raise ZeroDivisionError("forced")
 
     for k in range(T):
-        o2, r2 = compiled.step(acts[k])[:2]
-        monkeypatch.setattr(vector.K, "step_batch", failing)
-        o1, r1 = guarded.step(acts[k])[:2]
+        args, drum = asked._batch.physics_inputs(acts[k])
+        predicted = sim.advance_batch(*args, 1, drum)
+        if k % 2:
+            monkeypatch.setattr(vector.K, "step_batch", failing)
+        o1, r1 = asked.step(acts[k])[:2]
         monkeypatch.setattr(vector.K, "step_batch", step_batch)
-        assert np.array_equal(guarded.states, compiled.states), k
+        o2, r2 = plain.step(acts[k])[:2]
+        assert np.array_equal(asked.states, predicted), k
+        assert np.array_equal(asked.states, plain.states), k
         assert np.array_equal(o1, o2) and np.array_equal(r1, r2), k
