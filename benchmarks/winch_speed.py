@@ -42,6 +42,16 @@ PHASES = (25, 75, 150, 250, 350, 450)  # the episode steps --physics times
 ROUNDS = 40
 
 
+def _make_envs(num_envs: int) -> dict[str, tuple]:
+    """Per env: (the batched env, its zero residual action)."""
+    out = {}
+    for name, env_id in IDS.items():
+        env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
+                           action_mode="residual")
+        out[name] = env, np.zeros(env.action_space.shape)
+    return out
+
+
 def _episode_step_times(env, action: np.ndarray, steps: int) -> np.ndarray:
     """Seconds of each of the first ``steps`` batch steps after ``reset(seed=0)``."""
     env.reset(seed=0)
@@ -56,20 +66,16 @@ def _episode_step_times(env, action: np.ndarray, steps: int) -> np.ndarray:
 def measure(num_envs: int, steps: int | None, repeats: int) -> dict[str, np.ndarray]:
     """Per env: the step times (s), (repeats, steps), of ``repeats`` episodes at ``num_envs``;
     ``steps`` None: the whole episode."""
-    envs, actions = {}, {}
-    for name, env_id in IDS.items():
-        env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
-                           action_mode="residual")
-        actions[name] = np.zeros(env.action_space.shape)
-        _episode_step_times(env, actions[name], 5)  # warm-up
-        envs[name] = env
+    envs = _make_envs(num_envs)
+    for env, action in envs.values():
+        _episode_step_times(env, action, 5)  # warm-up
     if steps is None:
-        steps = min(env.spec.max_episode_steps for env in envs.values())
+        steps = min(env.spec.max_episode_steps for env, _ in envs.values())
     times = {name: [] for name in IDS}
     for _ in range(repeats):
-        for name, env in envs.items():
-            times[name].append(_episode_step_times(env, actions[name], steps))
-    for env in envs.values():
+        for name, (env, action) in envs.items():
+            times[name].append(_episode_step_times(env, action, steps))
+    for env, _ in envs.values():
         env.close()
     return {name: np.array(t) for name, t in times.items()}
 
@@ -78,11 +84,8 @@ def physics_inputs(num_envs: int, phases: tuple[int, ...]) -> dict[str, list[tup
     """Per env: what its physics gets (``HoverBatch.physics_inputs``) at each step of ``phases`` of the
     episodes from ``reset(seed=0)`` under the benchmark's zero residuals."""
     out = {}
-    for name, env_id in IDS.items():
-        env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
-                           action_mode="residual")
+    for name, (env, action) in _make_envs(num_envs).items():
         batch = env.unwrapped._batch
-        action = np.zeros(env.action_space.shape)
         env.reset(seed=0)
         out[name] = []
         for k in range(max(phases) + 1):
@@ -102,9 +105,10 @@ def physics_ns(inputs: dict[str, list[tuple]], rounds: int) -> dict[str, np.ndar
         for runs in inputs.values():
             for args, drum in runs:
                 sim.advance_batch(*args, 1, drum)  # compiled before timing
-        best = {name: np.full(len(runs), np.inf) for name, runs in inputs.items()}
+        n_phases = len(inputs["fixed"])
+        best = {name: np.full(n_phases, np.inf) for name in inputs}
         for _ in range(rounds):
-            for i in range(len(inputs["fixed"])):
+            for i in range(n_phases):
                 for name, runs in inputs.items():
                     args, drum = runs[i]
                     t0 = time.perf_counter()

@@ -213,7 +213,6 @@ def test_an_autoreset_s_sampling_error_is_raised_by_step_not_taken_for_a_physics
     assert not guarded
 
 
-
 def test_physics_inputs_and_the_guarded_step_give_the_compiled_step_s_states(warm, monkeypatch):
     """``HoverBatch.physics_inputs`` (what the benchmarks time): ``sim.advance_batch`` on them reaches the
     states the env's next step reaches, and asking for them leaves the trajectory as it was. Every
