@@ -178,7 +178,7 @@ N_TMP = 6
 # offset, as it did a tuple's index).
 LaneWorkspace = namedtuple("LaneWorkspace", (
     "f0", "y1", "k1", "k2",  # (m, W): F(y0), the stage state, the two stages
-    "axis", "length", "rate", "tension", "geo_tension", "active",  # per element (see lane_workspace)
+    "axis", "length", "rate", "tension", "geo_tension", "active", "newly",  # per element (see lane_workspace)
     "kx", "kv", "factors",  # Jacobian blocks and their block Thomas factors
     "tmp", "wrench", "end_force", "todo", "first", "node_pos", "node_vel", "air", "sb", "t_sub",
 ))
@@ -202,6 +202,7 @@ def lane_workspace(n, m, w):
         np.empty((ne, w)),  # tension
         np.empty((ne, w)),  # geo_tension: the tension in the geometric stiffness, never negative
         np.empty((ne, w), dtype=np.bool_),  # active: the elements in the implicit set
+        np.zeros((ne, w), dtype=np.bool_),  # newly: those the last ``_mark_stretched_lanes`` added
         np.zeros((ne + 1, 9, w)),  # kx
         np.zeros((ne + 1, 9, w)),  # kv
         np.zeros((ne + 1, N_FACTOR_ROWS, w)),  # factors: off-diagonal, multiplier and pivot inverse per block
@@ -326,14 +327,14 @@ def rates_lanes(Y, wrench, T, dt, p, winds, gusts, lo, n, DY, ws, width, tl):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _mark_stretched_lanes(Y, D, h, t_now, h_step, n, p, active, todo, nt, first, tl):
+def _mark_stretched_lanes(Y, D, h, t_now, h_step, n, p, active, newly_set, todo, nt, first, tl):
     """For the lanes ``todo[:nt]``: set ``active[e, l]`` for every element stretched (its axial
-    law active) at Y or at the explicit prediction Y + h D (positions only; h = 0: at Y alone); then
-    ``todo`` lists, in order, the lanes that newly set any element, and their count is returned;
-    ``first[l]``: lane l's first element newly set (n - 1 if none). Y is at ``t_now`` after the
-    start of the step of ``h_step`` (0 or h_step; with a winch the unstretched length then and at the
-    prediction is the paid-out length at those times, less one step's change:
-    ``winch.marking_length``)."""
+    law active) at Y or at the explicit prediction Y + h D (positions only; h = 0: at Y alone), and
+    ``newly_set[e, l]`` for those it was not set for before; then ``todo`` lists, in order, the lanes
+    that newly set any element, and their count is returned; ``first[l]``: lane l's first element
+    newly set (n - 1 if none). Y is at ``t_now`` after the start of the step of ``h_step`` (0 or
+    h_step; with a winch the unstretched length then and at the prediction is the paid-out length at
+    those times, less one step's change: ``winch.marking_length``)."""
     ne = n - 1
     nf = n - 2
     tc = tether_constants(n, p)
@@ -359,6 +360,7 @@ def _mark_stretched_lanes(Y, D, h, t_now, h_step, n, p, active, todo, nt, first,
             was = active[e, l]
             newly = (stretched | stretched_ahead | (not tension_only)) & (not was)
             active[e, l] = was | newly
+            newly_set[e, l] = newly
             if newly and first[l] == ne:
                 first[l] = e
     grown = 0
@@ -371,10 +373,12 @@ def _mark_stretched_lanes(Y, D, h, t_now, h_step, n, p, active, todo, nt, first,
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, todo, nt, first, tl):
+def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, todo, nt, first, tl, only=None):
     """The exact Jacobian blocks of the axial forces (eqs 8-10, ``tether.element_jacobian9``) of the
     elements from ``first[l]`` on (those before it kept), for the lanes l in ``todo[:nt]``, into
-    (ne + 1, 9, W) blocks kx, kv; node velocities read from Y."""
+    (ne + 1, 9, W) blocks kx, kv; node velocities read from Y. ``only`` (ne, W): of those, only the
+    elements it flags (a re-solve's newly implicit ones: the others' blocks, from the same Y, are
+    the ones already there)."""
     ne = n - 1
     nf = n - 2
     tc = tether_constants(n, p)
@@ -387,6 +391,9 @@ def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, 
             l = todo[i]
             if e < first[l]:
                 continue
+            if only is not None:
+                if not only[e, l]:
+                    continue
             ax, ay, az = Y[ja, l], Y[ja + 1, l], Y[ja + 2, l]
             if not near:
                 ax = ay = az = 0.0
@@ -727,7 +734,7 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, tl):
     compiling); of what it calls, the force evaluation, the factorisation and the solves are compiled
     for one lane too, which cost no measurable compile time and made the single env a fifth faster."""
     width = Y.shape[1]
-    f0, y1, k1, k2, active, kx, kv, factors = ws.f0, ws.y1, ws.k1, ws.k2, ws.active, ws.kx, ws.kv, ws.factors
+    f0, y1, k1, k2, active, newly, kx, kv, factors = ws.f0, ws.y1, ws.k1, ws.k2, ws.active, ws.newly, ws.kx, ws.kv, ws.factors
     axis, length, rate, tension, geo_tension = ws.axis, ws.length, ws.rate, ws.tension, ws.geo_tension
     todo, first, sb = ws.todo, ws.first, ws.sb
     m = Y.shape[0]
@@ -754,7 +761,7 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, tl):
     for l in range(nl):
         todo[l] = l
     keep_matrix_mass(tl, nl)
-    _mark_stretched_lanes(Y, f0, h, 0.0, h, n, p, active, todo, nl, first, tl)
+    _mark_stretched_lanes(Y, f0, h, 0.0, h, n, p, active, newly, todo, nl, first, tl)
     for l in range(nl):
         todo[l] = l
         first[l] = 0
@@ -767,23 +774,28 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, tl):
     for i in range(size):
         k1f[i] = f0f[i]
     # the stage solve again in the lanes whose implicit set grew at the stage (three solves at most);
-    # a re-solve's Jacobian and factorisation start at the lane's first newly implicit element
+    # a re-solve computes the Jacobian blocks of the newly implicit elements alone and re-factorises
+    # from the lane's first of them on
     nt = nl
     for it in range(3):
         if it == 0:  # every lane: k1 (a copy of f0) in place
             _solve_all(kx, factors, m_node, m_vehicle, gh, k1, sb, n, todo, width, tl)
             for i in range(size):
                 y1f[i] = Yf[i] + h * k1f[i]
-        else:  # the lanes re-solved: only their k1 changed
+        else:  # the lanes re-solved: only their k1's translational rows changed
             _solve_lanes(kx, factors, m_node, m_vehicle, gh, f0, k1, n, todo, nt, tl)
-            for j in range(m):
+            for j in range(S_POS, S_VEL + 3):
                 for i in range(nt):
                     l = todo[i]
                     y1[j, l] = Y[j, l] + h * k1[j, l]
-        nt = _mark_stretched_lanes(y1, y1, 0.0, h, h, n, p, active, todo, nt, first, tl)
+            for j in range(S_NODES, S_NODES + 6 * (n - 2)):
+                for i in range(nt):
+                    l = todo[i]
+                    y1[j, l] = Y[j, l] + h * k1[j, l]
+        nt = _mark_stretched_lanes(y1, y1, 0.0, h, h, n, p, active, newly, todo, nt, first, tl)
         if nt == 0:
             break
-        _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, nt, first, tl)
+        _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, nt, first, tl, newly)
         _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, factors, todo, nt, first, tl)
     for l in range(nl):
         todo[l] = l
