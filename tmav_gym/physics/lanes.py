@@ -391,7 +391,7 @@ def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, 
             l = todo[i]
             if e < first[l]:
                 continue
-            if only is not None:
+            if only is not None:  # nested, not `and`: numba drops the branch when only is None
                 if not only[e, l]:
                     continue
             ax, ay, az = Y[ja, l], Y[ja + 1, l], Y[ja + 2, l]
@@ -784,11 +784,9 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, tl):
                 y1f[i] = Yf[i] + h * k1f[i]
         else:  # the lanes re-solved: only their k1's translational rows changed
             _solve_lanes(kx, factors, m_node, m_vehicle, gh, f0, k1, n, todo, nt, tl)
-            for j in range(S_POS, S_VEL + 3):
-                for i in range(nt):
-                    l = todo[i]
-                    y1[j, l] = Y[j, l] + h * k1[j, l]
-            for j in range(S_NODES, S_NODES + 6 * (n - 2)):
+            for j in range(S_NODES + 6 * (n - 2)):  # the vehicle's and the nodes' rows; not the drum's
+                if S_QUAT <= j < S_NODES:  # attitude rows: k1 there is still f0
+                    continue
                 for i in range(nt):
                     l = todo[i]
                     y1[j, l] = Y[j, l] + h * k1[j, l]
