@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from tmav_gym import config, sim
+from tmav_gym.control.winch import TensionController
 from tmav_gym.physics import params as P
 from tmav_gym.physics.statics import static_tether
 
@@ -158,12 +159,15 @@ def test_energy_balance_closes_while_paying_out():
 
 
 def test_tension_is_smooth_while_paying_out_taut():
-    """Paying out under a tension law, the line taut: the tension at the vehicle changes by less than
-    1 % of itself per physics step (no event like a node insertion exists to jerk it)."""
+    """Paying out under the tension law (8 N) behind the paper's law climbing to a target 3 m up, the
+    line taut: the tension at the vehicle changes by less than 1 % of itself per physics step, and its
+    third difference stays below 1e-3 of it. A jump J in the tension (what a node insertion would give)
+    makes a third difference of at least 2 J, so no jump exceeds 0.05 % of the tension (measured:
+    0.8 % and 2.2e-4, paying out from 9.8 to 11.4 m)."""
     cfg = winch_config()
     p, c, n = cfg.params_array(), cfg.controller_array(), cfg.n_nodes
     y = sim.initial_state((0.0, 0.0, 10.0), params=p, n_nodes=n, length=10.0)
-    state = {"i": 0.0}
+    law = TensionController(1, H, cfg.winch.speed_max, setpoint=8.0)  # the library's gains, at the 2 ms step
     tensions = []
 
     def thrust_of(y, t):
@@ -172,15 +176,16 @@ def test_tension_is_smooth_while_paying_out_taut():
 
     def drum_of(y, t):
         _, ten, t0, _ = sim.tether_readout(y, t, p, STILL, NO_GUSTS, n)
-        state["i"] += (t0 - 8.0) * H
         tensions.append(ten)
-        return 0.3 * (t0 - 8.0) + 0.3 * state["i"]
+        r, v = y[P.S_POS:P.S_POS + 3], y[P.S_VEL:P.S_VEL + 3]
+        return law.speed(np.array([t0]), np.array([r @ v / np.linalg.norm(r)]))[0]
 
-    y = run_winch(cfg, y, 3000, thrust_of, drum_of)
-    ten = np.array(tensions[500:])  # after the first second's settling
+    y = run_winch(cfg, y, 2500, thrust_of, drum_of)
+    ten = np.array(tensions[250:])  # after the first half second's settling
     assert y[P.drum_row(n)] > 11.0  # paid out more than a metre
     assert ten.min() > 5.0
-    assert np.max(np.abs(np.diff(ten)) / ten[1:]) < 0.03
+    assert np.max(np.abs(np.diff(ten)) / ten[1:]) < 0.01
+    assert np.max(np.abs(np.diff(ten, 3)) / ten[3:]) < 1e-3
 
 
 def test_drum_law_limits():
@@ -205,9 +210,10 @@ def test_drum_law_limits():
 
 
 def test_a_still_drum_flies_the_fixed_tether():
-    """A winch commanded to zero speed from rest never turns, and its trajectory is the fixed-length
-    tether's: the per-lane constants equal the fixed ones, every transport term is zero. (The motor is
-    made strong enough to hold the start's snap loads at the drum, up to 620 N here.)"""
+    """A winch commanded to zero speed from rest never turns (a braked drum), and its trajectory is the
+    fixed-length tether's bit for bit: the per-lane constants equal the fixed ones, every transport
+    term is zero. (The motor is made strong enough to hold the start's snap loads at the drum, up to
+    620 N here.)"""
     fixed = config.from_dict({})
     cfg = winch_config(winch={"torque_max": 1000.0})
     n = cfg.n_nodes
@@ -225,7 +231,7 @@ def test_a_still_drum_flies_the_fixed_tether():
                               wind, NO_GUSTS, n, 0, 64, np.zeros(1))
     r = P.drum_row(n)
     assert y_winch[r] == 10.0 and y_winch[r + 1] == 0.0
-    np.testing.assert_allclose(y_winch[:r], y_fixed, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(y_winch[:r], y_fixed)
 
 
 def test_config_rejects_a_winch_the_fixed_step_cannot_hold():
