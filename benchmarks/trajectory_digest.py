@@ -8,6 +8,10 @@ accurate integrator, random actions from a fixed generator (with resets where ep
 winch's wind-rejection task (fixed integrator), random residuals on the paper's law and the drum's
 length law.
 Prints one SHA-256 per case over the observations, rewards, flags and the info arrays.
+
+Compare digests from one machine: numba compiles for the host's CPU, so a digest can differ
+between machines for the same code (the winch case did, between two x86-64 hosts, while the
+others agreed).
 """
 
 from __future__ import annotations
