@@ -67,6 +67,7 @@ from .params import (
     S_POS,
     S_QUAT,
     S_VEL,
+    drum_row,
 )
 from .tether import element_axial, element_end_forces, element_jacobian9, tether_constants
 from .vehicle import _angular_acceleration3, _frame_drag3, _quaternion_rate4
@@ -784,7 +785,7 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, tl):
                 y1f[i] = Yf[i] + h * k1f[i]
         else:  # the lanes re-solved: only their k1's translational rows changed
             _solve_lanes(kx, factors, m_node, m_vehicle, gh, f0, k1, n, todo, nt, tl)
-            for j in range(S_NODES + 6 * (n - 2)):  # the vehicle's and the nodes' rows; not the drum's
+            for j in range(drum_row(n)):  # the vehicle's and the nodes' rows; not the drum's
                 if S_QUAT <= j < S_NODES:  # attitude rows: k1 there is still f0
                     continue
                 for i in range(nt):
