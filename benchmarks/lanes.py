@@ -77,7 +77,7 @@ def _jacobian(Y, p, ws, n, reps):
     Y, p, ws = borrowed((Y, p, ws))
     for _ in range(reps):
         L._axial_jacobian_lanes(ws.axis, ws.length, ws.rate, Y, ws.tension, ws.active, p, n, ws.kx, ws.kv, ws.todo,
-                                ws.todo.shape[0], ws.first, None)
+                                ws.todo.shape[0], None)
     return ws.kx
 
 

@@ -374,12 +374,11 @@ def _mark_stretched_lanes(Y, D, h, t_now, h_step, n, p, active, newly_set, todo,
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, todo, nt, first, tl, only=None):
-    """The exact Jacobian blocks of the axial forces (eqs 8-10, ``tether.element_jacobian9``) of the
-    elements from ``first[l]`` on (those before it kept), for the lanes l in ``todo[:nt]``, into
-    (ne + 1, 9, W) blocks kx, kv; node velocities read from Y. ``only`` (ne, W): of those, only the
-    elements it flags (a re-solve's newly implicit ones: the others' blocks, from the same Y, are
-    the ones already there)."""
+def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, todo, nt, tl, only=None):
+    """The exact Jacobian blocks of the axial forces (eqs 8-10, ``tether.element_jacobian9``) of every
+    element, for the lanes l in ``todo[:nt]``, into (ne + 1, 9, W) blocks kx, kv; node velocities read
+    from Y. ``only`` (ne, W): only the elements it flags (a re-solve's newly implicit ones: the
+    others' blocks, from the same Y, are the ones already there)."""
     ne = n - 1
     nf = n - 2
     tc = tether_constants(n, p)
@@ -390,8 +389,6 @@ def _axial_jacobian_lanes(axis, length, rate, Y, tension, active, p, n, kx, kv, 
         ja = _block_vel(e - 1, nf) if near else jb
         for i in range(nt):
             l = todo[i]
-            if e < first[l]:
-                continue
             if only is not None:  # nested, not `and`: numba drops the branch when only is None
                 if not only[e, l]:
                     continue
@@ -766,7 +763,7 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, tl):
     for l in range(nl):
         todo[l] = l
         first[l] = 0
-    _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, nl, first, tl)
+    _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, nl, tl)
     _factorise_all(kx, kv, m_node, m_vehicle, gh, ne, factors, todo, width, first, tl)
     # whole-state updates as one loop over m W entries (one loop per state row costs a loop set-up
     # per row, which is most of the time of a block of one lane)
@@ -794,7 +791,7 @@ def ros2_lanes(Y, wrench, T, h, p, winds, gusts, lo, n, ws, tl):
         nt = _mark_stretched_lanes(y1, y1, 0.0, h, h, n, p, active, newly, todo, nt, first, tl)
         if nt == 0:
             break
-        _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, nt, first, tl, newly)
+        _axial_jacobian_lanes(axis, length, rate, Y, geo_tension, active, p, n, kx, kv, todo, nt, tl, newly)
         _factorise_lanes(kx, kv, m_node, m_vehicle, gh, ne, factors, todo, nt, first, tl)
     for l in range(nl):
         todo[l] = l
