@@ -3,6 +3,7 @@
     python -m benchmarks.winch_speed              # 1,024 and 64 envs, about two minutes after compiling
     python -m benchmarks.winch_speed --windows    # also the ratio per 100 steps of the episode
     python -m benchmarks.winch_speed --physics    # also the physics alone, one thread (steadier)
+    python -m benchmarks.winch_speed --slack      # also where the line is slack (why the winch costs more)
     python -m benchmarks.winch_speed --quick      # shorter runs
 
 Both envs are ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")`` on the same
@@ -21,6 +22,12 @@ step, the best of many short rounds: ns per env and physics step, and the ratio 
 env's own Python work is left out, and the machine's slow spells fall out of the best of short
 rounds, so this ratio moves by about 0.02 between runs where the whole-episode one moves by 0.1;
 at each step it shows how the winch's extra cost follows the episode's phase.
+
+``--slack`` prints, at the same steps, the share of the envs in which each element (from the anchor
+or drum to the vehicle) is slack (strain <= 0: its axial force is off) and its median strain. An
+element near zero strain crosses taut within steps, and each crossing costs its lane a stage re-solve
+(``physics.lanes``); one that lies slack on the ground costs nothing. For the winch it also prints
+the drum's speed: paying out or reeling in changes every element's unstretched length at once.
 """
 
 from __future__ import annotations
@@ -34,6 +41,8 @@ import numpy as np
 
 import tmav_gym  # noqa: F401  (registers the ids)
 from tmav_gym import sim
+from tmav_gym.physics.params import P_TETHER_LENGTH, drum_row, has_drum_rows
+from tmav_gym.physics.tether import element_geometry, tether_arrays
 
 IDS = {"fixed": "TetheredWindRejection-v0", "winch": "TetheredWinchWindRejection-v0"}
 REPEATS = 5
@@ -120,6 +129,16 @@ def physics_ns(inputs: dict[str, list[tuple]], rounds: int) -> dict[str, np.ndar
     return best
 
 
+def element_strains(states: np.ndarray, p: np.ndarray, n: int) -> np.ndarray:
+    """The strain of every element of every state (N, m): (N, n - 1), the anchor's (drum's) first."""
+    out = np.empty((states.shape[0], n - 1))
+    for i, state in enumerate(states):
+        length = state[drum_row(n)] if has_drum_rows(state, n) else p[P_TETHER_LENGTH]
+        l_u = length / (n - 1)
+        out[i] = (element_geometry(*tether_arrays(state, n))[1] - l_u) / l_u
+    return out
+
+
 def _median_rates(times: dict[str, np.ndarray], num_envs: int, a: int, b: int) -> dict[str, float]:
     """Per env: the median over the repeats of the env-steps/s of steps a..b-1."""
     return {name: float(np.median(num_envs * (b - a) / x[:, a:b].sum(axis=1))) for name, x in times.items()}
@@ -131,6 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sizes", type=int, nargs="+", default=[1024, 64])
     ap.add_argument("--windows", action="store_true", help="also the rates per 100 steps of the episode")
     ap.add_argument("--physics", action="store_true", help="also the physics alone, one thread")
+    ap.add_argument("--slack", action="store_true", help="also the share of envs each element is slack in")
     args = ap.parse_args(argv)
     steps, repeats = (50, 1) if args.quick else (None, REPEATS)
     phases, rounds = ((5, 25), 2) if args.quick else (PHASES, ROUNDS)
@@ -153,6 +173,21 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{'':>6} at step {k:>3} {f:>10,.0f} {w:>18,.0f} {f / w:>14.2f}")
             f, w = ns["fixed"].mean(), ns["winch"].mean()
             print(f"{'':>6} mean        {f:>10,.0f} {w:>18,.0f} {f / w:>14.2f}")
+        if args.slack:
+            print(f"{'':>6} slack elements, anchor (drum) first: % of envs slack / median strain (1e-6)")
+            for name, runs in physics_inputs(n, phases).items():
+                for k, (inputs, _) in zip(phases, runs):
+                    eps = element_strains(inputs[0], inputs[5], inputs[9])
+                    cells = " ".join(f"{100 * s:3.0f}/{1e6 * e:<8.3g}" for s, e in
+                                     zip((eps <= 0.0).mean(axis=0), np.median(eps, axis=0)))
+                    print(f"{'':>6} {name:>5} step {k:>3}  {cells}".rstrip())
+                    states, h, n_nodes = inputs[0], inputs[3], inputs[9]
+                    if has_drum_rows(states[0], n_nodes):  # a paid-out length change strains every element alike
+                        speed = states[:, drum_row(n_nodes) + 1]
+                        step_strain = np.median(np.abs(speed) * h / states[:, drum_row(n_nodes)])
+                        print(f"{'':>6} {'':>5} {'':>8}  drum speed 10/50/90 %: "
+                              f"{' / '.join(f'{v:+.3f}' for v in np.percentile(speed, [10, 50, 90]))} m/s; "
+                              f"one step's strain change at the median |speed|: {1e6 * step_strain:.3g}e-6")
     return 0
 
 
