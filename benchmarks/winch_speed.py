@@ -27,7 +27,7 @@ at each step it shows how the winch's extra cost follows the episode's phase.
 or drum to the vehicle) is slack (strain <= 0: its axial force is off) and its median strain. An
 element near zero strain crosses taut within steps, and each crossing costs its lane a stage re-solve
 (``physics.lanes``); one that lies slack on the ground costs nothing. For the winch it also prints
-the drum's speed: paying out or reeling in changes every element's unstretched length at once.
+the spread of the drum's speed over the envs.
 """
 
 from __future__ import annotations
@@ -177,17 +177,15 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{'':>6} slack elements, anchor (drum) first: % of envs slack / median strain (1e-6)")
             for name, runs in physics_inputs(n, phases).items():
                 for k, (inputs, _) in zip(phases, runs):
-                    eps = element_strains(inputs[0], inputs[5], inputs[9])
+                    states, p, n_nodes = inputs[0], inputs[5], inputs[9]  # ``sim.advance_batch``'s arguments
+                    eps = element_strains(states, p, n_nodes)
                     cells = " ".join(f"{100 * s:3.0f}/{1e6 * e:<8.3g}" for s, e in
                                      zip((eps <= 0.0).mean(axis=0), np.median(eps, axis=0)))
                     print(f"{'':>6} {name:>5} step {k:>3}  {cells}".rstrip())
-                    states, h, n_nodes = inputs[0], inputs[3], inputs[9]
-                    if has_drum_rows(states[0], n_nodes):  # a paid-out length change strains every element alike
+                    if has_drum_rows(states[0], n_nodes):
                         speed = states[:, drum_row(n_nodes) + 1]
-                        step_strain = np.median(np.abs(speed) * h / states[:, drum_row(n_nodes)])
                         print(f"{'':>6} {'':>5} {'':>8}  drum speed 10/50/90 %: "
-                              f"{' / '.join(f'{v:+.3f}' for v in np.percentile(speed, [10, 50, 90]))} m/s; "
-                              f"one step's strain change at the median |speed|: {1e6 * step_strain:.3g}e-6")
+                              f"{' / '.join(f'{v:+.3f}' for v in np.percentile(speed, [10, 50, 90]))} m/s")
     return 0
 
 
