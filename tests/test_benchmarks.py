@@ -23,7 +23,7 @@ RUNS = [
     (["statics"], "worst unbalanced node force"),
     (["trajectory_digest", "--steps", "5"], "FreeHover-v0"),
     (["winch_speed", "--quick", "--physics", "--sizes", "8"], "physics alone"),
-    (["winch_speed", "--quick", "--slack", "--sizes", "8"], "winch step  25"),
+    (["winch_speed", "--quick", "--slack", "--sizes", "8"], "drum speed 10/50/90 %"),
     (["vector_scaling", "--quick"], "1024"),
     (["render_fps"], "render_mode='rgb_array'"),
     (["accuracy", "--quick", "--cases", "taut"], "meets"),
