@@ -42,7 +42,7 @@ import numpy as np
 import tmav_gym  # noqa: F401  (registers the ids)
 from tmav_gym import sim
 from tmav_gym.physics.params import P_TETHER_LENGTH, drum_row, has_drum_rows
-from tmav_gym.physics.tether import element_geometry, tether_arrays
+from tmav_gym.physics.tether import element_geometry, tether_arrays, tether_constants_at
 
 IDS = {"fixed": "TetheredWindRejection-v0", "winch": "TetheredWinchWindRejection-v0"}
 REPEATS = 5
@@ -134,7 +134,7 @@ def element_strains(states: np.ndarray, p: np.ndarray, n: int) -> np.ndarray:
     out = np.empty((states.shape[0], n - 1))
     for i, state in enumerate(states):
         length = state[drum_row(n)] if has_drum_rows(state, n) else p[P_TETHER_LENGTH]
-        l_u = length / (n - 1)
+        l_u = tether_constants_at(n, p, length).l_u
         out[i] = (element_geometry(*tether_arrays(state, n))[1] - l_u) / l_u
     return out
 
@@ -166,8 +166,9 @@ def main(argv: list[str] | None = None) -> int:
                 w = _median_rates(t, n, a, b)
                 print(f"{'':>6} steps {a:>3}-{b - 1:<3} {w['fixed']:>10,.0f} {w['winch']:>18,.0f} "
                       f"{w['winch'] / w['fixed']:>14.2f}")
+        inputs = physics_inputs(n, phases) if args.physics or args.slack else None  # both read the same steps
         if args.physics:
-            ns = physics_ns(physics_inputs(n, phases), rounds)
+            ns = physics_ns(inputs, rounds)
             print(f"{'':>6} physics alone, one thread, ns per env and physics step (best of {rounds} rounds):")
             for k, f, w in zip(phases, ns["fixed"], ns["winch"]):
                 print(f"{'':>6} at step {k:>3} {f:>10,.0f} {w:>18,.0f} {f / w:>14.2f}")
@@ -175,9 +176,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{'':>6} mean        {f:>10,.0f} {w:>18,.0f} {f / w:>14.2f}")
         if args.slack:
             print(f"{'':>6} slack elements, anchor (drum) first: % of envs slack / median strain (1e-6)")
-            for name, runs in physics_inputs(n, phases).items():
-                for k, (inputs, _) in zip(phases, runs):
-                    states, p, n_nodes = inputs[0], inputs[5], inputs[9]  # ``sim.advance_batch``'s arguments
+            for name, runs in inputs.items():
+                for k, (batch_args, _) in zip(phases, runs):
+                    states, p, n_nodes = batch_args[0], batch_args[5], batch_args[9]  # advance_batch's arguments
                     eps = element_strains(states, p, n_nodes)
                     cells = " ".join(f"{100 * s:3.0f}/{1e6 * e:<8.3g}" for s, e in
                                      zip((eps <= 0.0).mean(axis=0), np.median(eps, axis=0)))
