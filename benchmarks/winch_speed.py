@@ -33,6 +33,7 @@ the spread of the drum's speed over the envs.
 from __future__ import annotations
 
 import argparse
+import inspect
 import time
 
 import gymnasium as gym
@@ -178,7 +179,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{'':>6} slack elements, anchor (drum) first: % of envs slack / median strain (1e-6)")
             for name, runs in inputs.items():
                 for k, (batch_args, _) in zip(phases, runs):
-                    states, p, n_nodes = batch_args[0], batch_args[5], batch_args[9]  # advance_batch's arguments
+                    named = inspect.signature(sim.advance_batch).bind_partial(*batch_args).arguments
+                    states, p, n_nodes = named["states"], named["p"], named["n"]
                     eps = element_strains(states, p, n_nodes)
                     cells = " ".join(f"{100 * s:3.0f}/{1e6 * e:<8.3g}" for s, e in
                                      zip((eps <= 0.0).mean(axis=0), np.median(eps, axis=0)))
