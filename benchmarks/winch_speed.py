@@ -42,7 +42,7 @@ import numpy as np
 
 import tmav_gym  # noqa: F401  (registers the ids)
 from tmav_gym import sim
-from tmav_gym.physics.params import P_TETHER_LENGTH, drum_row, has_drum_rows
+from tmav_gym.physics.params import D_LENGTH, D_RATE, P_TETHER_LENGTH, drum_row, has_drum_rows
 from tmav_gym.physics.tether import element_geometry, tether_arrays, tether_constants_at
 
 IDS = {"fixed": "TetheredWindRejection-v0", "winch": "TetheredWinchWindRejection-v0"}
@@ -134,7 +134,7 @@ def element_strains(states: np.ndarray, p: np.ndarray, n: int) -> np.ndarray:
     """The strain of every element of every state (N, m): (N, n - 1), the anchor's (drum's) first."""
     out = np.empty((states.shape[0], n - 1))
     for i, state in enumerate(states):
-        length = state[drum_row(n)] if has_drum_rows(state, n) else p[P_TETHER_LENGTH]
+        length = state[drum_row(n) + D_LENGTH] if has_drum_rows(state, n) else p[P_TETHER_LENGTH]
         l_u = tether_constants_at(n, p, length).l_u
         out[i] = (element_geometry(*tether_arrays(state, n))[1] - l_u) / l_u
     return out
@@ -177,16 +177,17 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{'':>6} mean        {f:>10,.0f} {w:>18,.0f} {f / w:>14.2f}")
         if args.slack:
             print(f"{'':>6} slack elements, anchor (drum) first: % of envs slack / median strain (1e-6)")
+            bind = inspect.signature(sim.advance_batch).bind_partial
             for name, runs in inputs.items():
                 for k, (batch_args, _) in zip(phases, runs):
-                    named = inspect.signature(sim.advance_batch).bind_partial(*batch_args).arguments
+                    named = bind(*batch_args).arguments
                     states, p, n_nodes = named["states"], named["p"], named["n"]
                     eps = element_strains(states, p, n_nodes)
                     cells = " ".join(f"{100 * s:3.0f}/{1e6 * e:<8.3g}" for s, e in
                                      zip((eps <= 0.0).mean(axis=0), np.median(eps, axis=0)))
                     print(f"{'':>6} {name:>5} step {k:>3}  {cells}".rstrip())
                     if has_drum_rows(states[0], n_nodes):
-                        speed = states[:, drum_row(n_nodes) + 1]
+                        speed = states[:, drum_row(n_nodes) + D_RATE]
                         print(f"{'':>6} {'':>5} {'':>8}  drum speed 10/50/90 %: "
                               f"{' / '.join(f'{v:+.3f}' for v in np.percentile(speed, [10, 50, 90]))} m/s")
     return 0
